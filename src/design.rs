@@ -1,0 +1,631 @@
+//! Design of one mechanism (paper §7, steps 1–5): structure, inner and outer signs, and
+//! gear ratios from the generalized inertia match `M_p = A W A^T`.
+//!
+//! Conventions: `A(j,k)` is the torque on joint j (N m, about the joint axis, on the
+//! distal link) per unit torque of motor k on its input link (N m, about the input link's
+//! axis); `xi_k` has sign `direction[k]` when the motor pushes its own way.
+
+pub mod family;
+pub mod signs;
+
+use crate::error::{InputError, Result};
+use crate::model::Model;
+use crate::structures::{self, StructurePattern, ZeroElements};
+use family::{Boundary, InertiaMatch, ShareRatio};
+use nalgebra::{DMatrix, DVector};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use signs::{InnerSignTable, OuterSignTable, Sign};
+
+/// Inner-sign branches tried per structure (each from up to two seeded starts).
+const MAX_BRANCH_TRIALS: usize = 16;
+/// Starts with random signs, when no listed sign combination gave a solution.
+const FREE_STARTS: u64 = 8;
+/// Centring sweeps over the free parameters.
+const CENTRING_SWEEPS: usize = 4;
+/// For a range open towards 0 or infinity: ln of the distance kept from the finite bound
+/// (one decade).
+const ONE_SIDED_MARGIN: f64 = std::f64::consts::LN_10;
+
+/// A free parameter of the design with its feasible range (others held at their values).
+#[derive(Clone, Debug, Serialize)]
+pub struct FreeParameter {
+    /// Joint, 1-based.
+    pub joint: usize,
+    /// Line, 1-based.
+    pub line: usize,
+    /// Reference line, 1-based.
+    pub reference_line: usize,
+    /// `w_line A(joint,line)^2 / (w_ref A(joint,ref)^2)`, dimensionless.
+    pub share_ratio: f64,
+    /// Feasible open interval of the share ratio (None: no bound met up to 1e±8).
+    pub range: (Option<f64>, Option<f64>),
+    /// Condition failing below the range.
+    pub lower_limit: String,
+    /// Condition failing above the range.
+    pub upper_limit: String,
+}
+
+impl FreeParameter {
+    /// Symbol used in reports, e.g. `rho[3: 3/1]`.
+    pub fn symbol(&self) -> String {
+        format!("rho[{}: {}/{}]", self.joint, self.line, self.reference_line)
+    }
+}
+
+/// How the free parameters were chosen.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Criterion {
+    /// Given in the model file.
+    Given,
+    /// Each share ratio at the geometric centre of its feasible range (largest margin to
+    /// the nearest boundary in ratio terms), or one decade inside the finite bound of a
+    /// range open towards 0 or infinity; iterated over all parameters.
+    LogCentre,
+}
+
+/// Acceleration analysis of a design at the design posture (input links only).
+#[derive(Clone, Debug, Serialize)]
+pub struct Acceleration {
+    /// `M_tot = M_p + A W A^T`, kg m^2.
+    pub m_tot: Vec<Vec<f64>>,
+    /// `G = M_tot^{-1} A`: joint accelerations per motor torque, rad/s^2 per N m.
+    pub g: Vec<Vec<f64>>,
+    /// Smallest singular value of G: acceleration capacity, rad/s^2 per N m.
+    pub capacity: f64,
+    /// Largest relative deviation of `G W G^T` from `M_p^{-1} / 4` (inertia-match identity;
+    /// for equal inertias I it is `G G^T = M_p^{-1} / (4 I)`).
+    pub identity_residual: f64,
+}
+
+/// A complete design.
+#[derive(Clone, Debug, Serialize)]
+pub struct Design {
+    /// Model name.
+    pub model: String,
+    /// Structure label.
+    pub label: String,
+    /// Pattern rows (0/1).
+    pub pattern: Vec<Vec<u8>>,
+    /// Joint (1-based) carrying each motor.
+    pub motor_joints: Vec<usize>,
+    /// M_p, kg m^2.
+    pub m_p: Vec<Vec<f64>>,
+    /// Input-link inertias, kg m^2.
+    pub input_inertia: Vec<f64>,
+    /// Motor directions.
+    pub direction: Vec<i8>,
+    /// Structure matrix A (N m on joint per N m of motor).
+    pub structure_matrix: Vec<Vec<f64>>,
+    /// Inner matrix A_i (1 at each column's first non-zero).
+    pub inner: Vec<Vec<f64>>,
+    /// Outer matrix diagonal a_kk (first-stage ratio of line k).
+    pub outer: Vec<f64>,
+    /// Null vector of A, largest component 1 in magnitude, signs = motor directions when
+    /// backlash-free.
+    pub null_vector: Vec<f64>,
+    /// Exact backlash-free test: the null vector's signs equal the motor directions.
+    pub backlash_free: bool,
+    /// The paper's row rule: every joint receives partial torques of both signs.
+    pub row_rule_holds: bool,
+    /// Table 5 (inner signs), if listable.
+    pub inner_signs: Option<InnerSignTable>,
+    /// Signs of the chosen inner elements, in the order of `inner_signs.elements`.
+    pub chosen_inner_signs: Vec<Sign>,
+    /// Table 6 (outer signs).
+    pub outer_signs: OuterSignTable,
+    /// Free parameters and their ranges.
+    pub free: Vec<FreeParameter>,
+    /// How they were chosen.
+    pub criterion: Criterion,
+    /// Largest |A W A^T - M_p| relative to the largest diagonal element of M_p.
+    pub residual: f64,
+    /// Acceleration analysis.
+    pub acceleration: Acceleration,
+    /// Structures tried before this one, with why each was passed over.
+    pub passed_over: Vec<(String, String)>,
+}
+
+fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
+}
+
+/// Design the mechanism of a model: its structure if given, otherwise the first
+/// admissible structure (ranked sparsest, motors nearest the base) that has a
+/// backlash-free inertia-matched solution.
+pub fn design(model: &Model) -> Result<Design> {
+    let zeros = model.zeros();
+    let candidates: Vec<StructurePattern> = match &model.structure {
+        Some(p) => vec![p.clone()],
+        None => structures::admissible(model.dof(), &zeros)
+            .into_iter()
+            .map(|(p, _)| p)
+            .collect(),
+    };
+    if candidates.is_empty() {
+        return Err(InputError::new(format!(
+            "no {}-dof structure matrix is admissible for this M_p (Axioms 1 and 2)",
+            model.dof()
+        ))
+        .in_file(&model.path)
+        .field("primary.mass_matrix"));
+    }
+    let mut passed_over = Vec::new();
+    for p in &candidates {
+        match design_with(model, p, &zeros) {
+            Ok(mut d) => {
+                d.passed_over = passed_over;
+                return Ok(d);
+            }
+            Err(why) => passed_over.push((p.label.clone(), why)),
+        }
+    }
+    let detail: Vec<String> = passed_over
+        .iter()
+        .map(|(l, w)| format!("{l}: {w}"))
+        .collect();
+    Err(
+        InputError::new(format!("no feasible design: {}", detail.join("; ")))
+            .in_file(&model.path)
+            .field(if model.structure.is_some() {
+                "design.structure"
+            } else {
+                "primary.mass_matrix"
+            })
+            .fix("choose another structure, other free parameters, or check M_p"),
+    )
+}
+
+/// Seeded starting points with the signs of `combo` on the inner elements.
+fn start(
+    im: &InertiaMatch,
+    p: &StructurePattern,
+    combo: Option<&[Sign]>,
+    seed: u64,
+) -> DVector<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let inner = signs::inner_entries(p);
+    let per_row: Vec<usize> = (0..p.dof)
+        .map(|j| (0..p.lines.len()).filter(|&k| p.is_nonzero(j, k)).count())
+        .collect();
+    DVector::from_iterator(
+        im.unknowns(),
+        im.entries().iter().map(|&(j, k)| {
+            let magnitude = rng.random_range(0.4..1.0) / (per_row[j] as f64).sqrt();
+            let sign = match (combo, inner.iter().position(|&e| e == (j, k))) {
+                (Some(c), Some(i)) => f64::from(c[i]),
+                (Some(_), None) => 1.0,
+                (None, _) => {
+                    if rng.random_range(0.0..1.0) < 0.5 {
+                        -1.0
+                    } else {
+                        1.0
+                    }
+                }
+            };
+            sign * magnitude
+        }),
+    )
+}
+
+/// Inner signs of a solution (elements in [`signs::inner_entries`] order).
+fn inner_signs_of(im: &InertiaMatch, p: &StructurePattern, x: &DVector<f64>) -> Vec<Sign> {
+    let b = im.b_matrix(x);
+    signs::inner_entries(p)
+        .iter()
+        .map(|&(j, k)| (b[(j, k)] * b[(p.lines[k].first, k)]).signum() as Sign)
+        .collect()
+}
+
+/// One branch of the family: a solution and its inner signs.
+struct Branch {
+    x: DVector<f64>,
+    inner: Vec<Sign>,
+}
+
+fn find_branches(
+    im: &InertiaMatch,
+    p: &StructurePattern,
+    table: Option<&InnerSignTable>,
+) -> Vec<Branch> {
+    let mut branches: Vec<Branch> = Vec::new();
+    let combos: Vec<Vec<Sign>> = table
+        .map(|t| t.matching.iter().take(MAX_BRANCH_TRIALS).cloned().collect())
+        .unwrap_or_default();
+    for (i, c) in combos.iter().enumerate() {
+        if let Some(x) =
+            (0..2u64).find_map(|s| im.solve_from(start(im, p, Some(c), 1000 * i as u64 + s)))
+        {
+            add_branch(im, p, x, &mut branches);
+        }
+    }
+    if branches.is_empty() {
+        for s in 0..FREE_STARTS {
+            if let Some(x) = im.solve_from(start(im, p, None, 7_000_000 + s)) {
+                add_branch(im, p, x, &mut branches);
+            }
+        }
+    }
+    branches
+}
+
+/// Keep a solution if no element or null-vector component vanishes and its inner signs
+/// are new.
+fn add_branch(
+    im: &InertiaMatch,
+    p: &StructurePattern,
+    x: DVector<f64>,
+    branches: &mut Vec<Branch>,
+) {
+    let nv = im.null_vector_b(&x);
+    if x.iter().any(|v| v.abs() < 1e-6) || nv.iter().any(|v| v.abs() < 1e-9 * nv.amax()) {
+        return;
+    }
+    let inner = inner_signs_of(im, p, &x);
+    if !branches.iter().any(|b| b.inner == inner) {
+        branches.push(Branch { x, inner });
+    }
+}
+
+/// A branch with its free parameters set.
+struct Placed {
+    x: DVector<f64>,
+    inner: Vec<Sign>,
+    params: Vec<ShareRatio>,
+    targets: Vec<f64>,
+    ranges: Vec<(Boundary, Boundary)>,
+}
+
+impl Placed {
+    /// Smallest distance (in ln rho) from a parameter to its nearest boundary.
+    fn margin(&self) -> f64 {
+        self.targets
+            .iter()
+            .zip(&self.ranges)
+            .map(|(t, (lo, hi))| {
+                let d_lo = lo.rho.map_or(f64::INFINITY, |r| t - r.ln());
+                let d_hi = hi.rho.map_or(f64::INFINITY, |r| r.ln() - t);
+                d_lo.min(d_hi)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+fn ranges(
+    im: &InertiaMatch,
+    params: &[ShareRatio],
+    targets: &[f64],
+    x: &DVector<f64>,
+) -> Vec<(Boundary, Boundary)> {
+    (0..params.len())
+        .map(|i| im.range(params, targets, i, x))
+        .collect()
+}
+
+/// Place a branch: the model's free parameters, or log-centred ones.
+fn place(
+    im: &InertiaMatch,
+    p: &StructurePattern,
+    model: &Model,
+    branch: Branch,
+) -> std::result::Result<Placed, String> {
+    if !model.free.is_empty() {
+        let params: Vec<ShareRatio> = model
+            .free
+            .iter()
+            .map(|f| ShareRatio {
+                joint: f.joint - 1,
+                line: f.line - 1,
+                reference: f.reference_line - 1,
+            })
+            .collect();
+        for r in &params {
+            if im.index(r.joint, r.line).is_none() || im.index(r.joint, r.reference).is_none() {
+                return Err(format!(
+                    "share ratio rho[{}: {}/{}] names a structural zero of A",
+                    r.joint + 1,
+                    r.line + 1,
+                    r.reference + 1
+                ));
+            }
+        }
+        if !im.parametrizes(&params, &branch.x) {
+            return Err(format!(
+                "the given free parameters do not determine the design: the family has {} free parameter(s); candidates are {}",
+                im.dimension(&branch.x),
+                im.candidates()
+                    .iter()
+                    .map(|r| format!("rho[{}: {}/{}]", r.joint + 1, r.line + 1, r.reference + 1))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        let wanted: Vec<f64> = model.free.iter().map(|f| f.share_ratio.ln()).collect();
+        // From the branch's own parameter values to the wanted ones: directly, or else in
+        // continuation steps.
+        let start: Vec<f64> = params.iter().map(|&p| im.phi(p, &branch.x)).collect();
+        let t = wanted;
+        let direct = im.solve_with(&params, &t, &branch.x);
+        let x = match direct {
+            Some(x) => x,
+            None => {
+                let steps = 8;
+                let mut x = branch.x.clone();
+                for s in 1..=steps {
+                    let f = s as f64 / steps as f64;
+                    let ts: Vec<f64> = start.iter().zip(&t).map(|(a, b)| a + f * (b - a)).collect();
+                    x = im.solve_with(&params, &ts, &x).ok_or_else(|| {
+                        let r = ranges(im, &params, &start, &branch.x);
+                        format!(
+                            "the given share ratio(s) are outside the feasible range: {}",
+                            describe_ranges(&params, &r)
+                        )
+                    })?;
+                }
+                x
+            }
+        };
+        let r = ranges(im, &params, &t, &x);
+        if im
+            .null_vector_b(&x)
+            .iter()
+            .zip(im.null_vector_b(&branch.x).iter())
+            .any(|(a, b)| a * b <= 0.0)
+            || x.iter().zip(branch.x.iter()).any(|(a, b)| a * b <= 0.0)
+        {
+            return Err(format!(
+                "the given share ratio(s) lie beyond a boundary of the family: {}",
+                describe_ranges(&params, &r)
+            ));
+        }
+        return Ok(Placed {
+            inner: inner_signs_of(im, p, &x),
+            x,
+            params,
+            targets: t,
+            ranges: r,
+        });
+    }
+    let params = im.choose_parameters(&branch.x);
+    let mut x = branch.x;
+    let mut t: Vec<f64> = params.iter().map(|&p| im.phi(p, &x)).collect();
+    for _ in 0..CENTRING_SWEEPS {
+        let mut moved = 0.0f64;
+        for i in 0..params.len() {
+            let (lo, hi) = im.range(&params, &t, i, &x);
+            let centre = match (lo.rho, hi.rho) {
+                (Some(a), Some(b)) => 0.5 * (a.ln() + b.ln()),
+                (Some(a), None) => a.ln() + ONE_SIDED_MARGIN,
+                (None, Some(b)) => b.ln() - ONE_SIDED_MARGIN,
+                (None, None) => continue,
+            };
+            let mut tn = t.clone();
+            tn[i] = centre;
+            if let Some(xn) = im.solve_with(&params, &tn, &x) {
+                moved = moved.max((centre - t[i]).abs());
+                x = xn;
+                t = tn;
+            }
+        }
+        if moved < 1e-6 {
+            break;
+        }
+    }
+    let r = ranges(im, &params, &t, &x);
+    Ok(Placed {
+        x,
+        inner: branch.inner,
+        params,
+        targets: t,
+        ranges: r,
+    })
+}
+
+fn describe_ranges(params: &[ShareRatio], r: &[(Boundary, Boundary)]) -> String {
+    params
+        .iter()
+        .zip(r)
+        .map(|(p, (lo, hi))| {
+            format!(
+                "rho[{}: {}/{}] in ({}, {})",
+                p.joint + 1,
+                p.line + 1,
+                p.reference + 1,
+                lo.rho.map_or("0".into(), |v| format!("{v:.6}")),
+                hi.rho.map_or("inf".into(), |v| format!("{v:.6}"))
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Design with one structure; Err says why none exists.
+pub fn design_with(
+    model: &Model,
+    p: &StructurePattern,
+    zeros: &ZeroElements,
+) -> std::result::Result<Design, String> {
+    structures::admissibility(p, zeros).map_err(|e| e.to_string())?;
+    if !model.free.is_empty() && model.structure.is_none() {
+        return Err(
+            "free parameters are given without a structure; name it in design.structure".into(),
+        );
+    }
+    let im = InertiaMatch::new(p, &model.m_p);
+    let table = signs::inner_table(p, &model.m_p, zeros);
+    if let Some(t) = &table {
+        if t.matching.is_empty() {
+            return Err("no sign combination of the inner matrix matches the signs of M_p".into());
+        }
+    }
+    let branches = find_branches(&im, p, table.as_ref());
+    if branches.is_empty() {
+        return Err("no solution of M_p = A W A^T with this pattern was found".into());
+    }
+    let mut placed = Vec::new();
+    let mut last_err = String::new();
+    for b in branches {
+        match place(&im, p, model, b) {
+            Ok(pl) => placed.push(pl),
+            Err(e) => last_err = e,
+        }
+        if !model.free.is_empty() && !placed.is_empty() {
+            break;
+        }
+    }
+    let best = placed
+        .into_iter()
+        .max_by(|a, b| a.margin().total_cmp(&b.margin()))
+        .ok_or(last_err)?;
+    Ok(finish(model, p, &im, table, best))
+}
+
+fn finish(
+    model: &Model,
+    p: &StructurePattern,
+    im: &InertiaMatch,
+    table: Option<InnerSignTable>,
+    placed: Placed,
+) -> Design {
+    let w = &model.input_inertia;
+    let n = p.dof;
+    let k = n + 1;
+    let mut a = im.structure_matrix(&placed.x, w);
+    // Outer signs: make the null vector's signs the motor directions, a_11 > 0 (Table 6 (a)).
+    let v = family::signed_minors(&a);
+    for c in 0..k {
+        let flip = (v[c].signum() as i8) != model.direction[c];
+        if flip {
+            a.column_mut(c).neg_mut();
+        }
+    }
+    let outer: Vec<f64> = (0..k).map(|c| a[(p.lines[c].first, c)]).collect();
+    let a_i = DMatrix::from_fn(n, k, |j, c| a[(j, c)] / outer[c]);
+    let outer_signs = signs::outer_table(p, &a_i, &model.direction);
+    for j in 0..n {
+        for c in 0..k {
+            if !p.is_nonzero(j, c) {
+                a[(j, c)] = 0.0; // no -0.0 from the sign flips
+            }
+        }
+    }
+    let v = null_vector(&a, &model.direction);
+    let backlash_free = v
+        .iter()
+        .zip(&model.direction)
+        .all(|(x, &d)| x.signum() as i8 == d);
+    let row_rule_holds = (0..n).all(|j| {
+        let s: Vec<f64> = (0..k)
+            .filter(|&c| p.is_nonzero(j, c))
+            .map(|c| a[(j, c)] * f64::from(model.direction[c]))
+            .collect();
+        s.iter().any(|&x| x > 0.0) && s.iter().any(|&x| x < 0.0)
+    });
+    let wm = DMatrix::from_diagonal(&DVector::from_column_slice(w));
+    let awat = &a * &wm * a.transpose();
+    let residual = (&awat - &model.m_p).amax() / model.m_p.diagonal().amax();
+    let free = placed
+        .params
+        .iter()
+        .zip(&placed.targets)
+        .zip(&placed.ranges)
+        .map(|((pr, t), (lo, hi))| FreeParameter {
+            joint: pr.joint + 1,
+            line: pr.line + 1,
+            reference_line: pr.reference + 1,
+            share_ratio: t.exp(),
+            range: (lo.rho, hi.rho),
+            lower_limit: lo.reason.clone(),
+            upper_limit: hi.reason.clone(),
+        })
+        .collect();
+    Design {
+        model: model.name.clone(),
+        label: p.label.clone(),
+        pattern: p.rows(),
+        motor_joints: p.motor_joints(),
+        m_p: rows(&model.m_p),
+        input_inertia: w.clone(),
+        direction: model.direction.clone(),
+        acceleration: acceleration(&model.m_p, &a, w),
+        structure_matrix: rows(&a),
+        inner: rows(&a_i),
+        outer,
+        null_vector: v.iter().copied().collect(),
+        backlash_free,
+        row_rule_holds,
+        inner_signs: table,
+        chosen_inner_signs: placed.inner,
+        outer_signs,
+        free,
+        criterion: if model.free.is_empty() {
+            Criterion::LogCentre
+        } else {
+            Criterion::Given
+        },
+        residual,
+        passed_over: Vec::new(),
+    }
+}
+
+/// Null vector of A (n x (n+1)) scaled to largest magnitude 1 and oriented so that its
+/// dot product with the motor directions is positive.
+pub fn null_vector(a: &DMatrix<f64>, direction: &[i8]) -> DVector<f64> {
+    let v = family::signed_minors(a);
+    let dot: f64 = v
+        .iter()
+        .zip(direction)
+        .map(|(x, &d)| x * f64::from(d))
+        .sum();
+    &v / (v.amax() * dot.signum())
+}
+
+/// Acceleration analysis of A for M_p (kg m^2) and input inertias w (kg m^2).
+pub fn acceleration(m_p: &DMatrix<f64>, a: &DMatrix<f64>, w: &[f64]) -> Acceleration {
+    let wm = DMatrix::from_diagonal(&DVector::from_column_slice(w));
+    let m_tot = m_p + a * &wm * a.transpose();
+    let g = m_tot
+        .clone()
+        .lu()
+        .solve(a)
+        .expect("M_tot is positive definite");
+    let gwg = &g * &wm * g.transpose();
+    let target = m_p.clone().try_inverse().expect("M_p is positive definite") / 4.0;
+    let identity_residual = (&gwg - &target).amax() / target.amax();
+    let capacity = g.clone().svd(false, false).singular_values.min();
+    Acceleration {
+        m_tot: rows(&m_tot),
+        g: rows(&g),
+        capacity,
+        identity_residual,
+    }
+}
+
+/// `G G^T` for A: the joint acceleration ellipsoid per unit motor torques (rad^2/s^4 per
+/// N^2 m^2), used to compare designs in Loewner order.
+pub fn acceleration_ellipsoid(m_p: &DMatrix<f64>, a: &DMatrix<f64>, w: &[f64]) -> DMatrix<f64> {
+    let wm = DMatrix::from_diagonal(&DVector::from_column_slice(w));
+    let m_tot = m_p + a * &wm * a.transpose();
+    let g = m_tot.lu().solve(a).expect("M_tot is positive definite");
+    &g * g.transpose()
+}
+
+impl Design {
+    /// Structure matrix as a matrix.
+    pub fn a(&self) -> DMatrix<f64> {
+        from_rows(&self.structure_matrix)
+    }
+    /// M_p as a matrix.
+    pub fn m_p_matrix(&self) -> DMatrix<f64> {
+        from_rows(&self.m_p)
+    }
+}
+
+/// Matrix from rows.
+pub fn from_rows(r: &[Vec<f64>]) -> DMatrix<f64> {
+    DMatrix::from_fn(r.len(), r.first().map_or(0, Vec::len), |i, j| r[i][j])
+}

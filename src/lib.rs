@@ -1,0 +1,12 @@
+//! rbr: drive-train design of redundant-drive backlash-free (RBR) robotic mechanisms
+//! (Chen & Yao, 2000), from structure matrices to gear ratios.
+//!
+//! Pipeline stages, one module each: [`structures`] (admissible structure-matrix
+//! patterns), [`model`] (model files), [`design`] (signs and gear ratios), [`report`]
+//! (text and JSON output).
+
+pub mod design;
+pub mod error;
+pub mod model;
+pub mod report;
+pub mod structures;

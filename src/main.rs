@@ -1,0 +1,180 @@
+//! The `rbr` command line: a thin layer over the library's pipeline stages.
+
+use clap::{Parser, Subcommand};
+use rbr::error::InputError;
+use rbr::structures::{self, MAX_DOF, ZeroElements};
+use rbr::{design, model, report};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "rbr",
+    version,
+    about = "Drive-train design of redundant-drive backlash-free robotic mechanisms"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List structure-matrix patterns (C1-C4) for n joints and n+1 motors.
+    Structures {
+        /// Number of joints n (1 to 6).
+        #[arg(long, value_parser = clap::value_parser!(u8).range(1..=MAX_DOF as i64))]
+        dof: u8,
+        /// Only patterns admissible (Axioms 1 and 2) for an M_p without zero elements,
+        /// or with the zero elements given by --zero; ranked sparsest first.
+        #[arg(long)]
+        admissible: bool,
+        /// An off-diagonal element of M_p that is zero, as `i,j` (1-based); repeatable.
+        /// Implies --admissible.
+        #[arg(long, value_name = "I,J")]
+        zero: Vec<String>,
+        /// Print the admissible labels for every set of zero elements as a Markdown
+        /// table (the paper's Tables 3 and 4; n <= 3).
+        #[arg(long, conflicts_with_all = ["admissible", "zero"])]
+        table: bool,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Design the drive train of a model file: structure, signs, gear ratios.
+    Design {
+        /// Model file (TOML), e.g. models/chen-yao-3dof.toml.
+        model: PathBuf,
+        /// Print the design as JSON instead of the report.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(command: Command) -> Result<(), InputError> {
+    match command {
+        Command::Structures {
+            dof,
+            admissible,
+            zero,
+            table,
+            json,
+        } => {
+            let n = usize::from(dof);
+            if table {
+                if n > 3 {
+                    return Err(InputError::new(format!(
+                        "--table prints n <= 3; {n} joints give {} zero-element sets",
+                        1u64 << (n * (n - 1) / 2)
+                    ))
+                    .field("--table")
+                    .fix("use --admissible with --zero for larger n"));
+                }
+                print!("{}", report::admissibility_table(n));
+                return Ok(());
+            }
+            let zeros = parse_zeros(n, &zero)?;
+            let list: Vec<_> = if admissible || !zero.is_empty() {
+                structures::admissible(n, &zeros)
+                    .into_iter()
+                    .map(|(p, a)| (p, Some(a)))
+                    .collect()
+            } else {
+                structures::enumerate(n)
+                    .into_iter()
+                    .map(|p| (p, None))
+                    .collect()
+            };
+            if json {
+                print_json(
+                    &list
+                        .iter()
+                        .map(|(p, a)| PatternJson::new(p, *a))
+                        .collect::<Vec<_>>(),
+                );
+            } else {
+                print!("{}", report::structures(&list));
+            }
+            Ok(())
+        }
+        Command::Design { model: path, json } => {
+            let m = model::load(&path)?;
+            let d = design::design(&m)?;
+            if json {
+                print_json(&d);
+            } else {
+                print!("{}", report::design(&d));
+            }
+            Ok(())
+        }
+    }
+}
+
+fn print_json<T: Serialize>(v: &T) {
+    println!("{}", serde_json::to_string_pretty(v).expect("serializable"));
+}
+
+/// `--zero i,j` arguments (1-based) as zero elements.
+fn parse_zeros(n: usize, args: &[String]) -> Result<ZeroElements, InputError> {
+    let mut pairs = Vec::new();
+    for a in args {
+        let bad = || {
+            InputError::new(format!(
+                "`{a}` is not an off-diagonal element of a {n}x{n} M_p"
+            ))
+            .field("--zero")
+            .fix(format!(
+                "write two different joint numbers in 1..={n}, e.g. --zero 2,3"
+            ))
+        };
+        let (i, j) = a.split_once(',').ok_or_else(bad)?;
+        let (i, j): (usize, usize) = (
+            i.trim().parse().map_err(|_| bad())?,
+            j.trim().parse().map_err(|_| bad())?,
+        );
+        if i == j || !(1..=n).contains(&i) || !(1..=n).contains(&j) {
+            return Err(bad());
+        }
+        pairs.push((i - 1, j - 1));
+    }
+    Ok(ZeroElements::new(pairs))
+}
+
+#[derive(Serialize)]
+struct PatternJson {
+    label: String,
+    series: String,
+    pattern: Vec<Vec<u8>>,
+    nnz: usize,
+    motor_joints: Vec<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    equations: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    free_parameters: Option<usize>,
+}
+
+impl PatternJson {
+    fn new(p: &structures::StructurePattern, a: Option<structures::Admissibility>) -> Self {
+        PatternJson {
+            label: p.label.clone(),
+            series: p.series(),
+            pattern: p.rows(),
+            nnz: p.nnz(),
+            motor_joints: p.motor_joints(),
+            equations: a.map(|a| a.equations),
+            free_parameters: a.map(|a| a.free_parameters),
+        }
+    }
+}

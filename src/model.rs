@@ -1,0 +1,315 @@
+//! Mechanism model files (`models/<name>.toml`): the primary arm's inertia at the design
+//! posture, the motors, and optional design choices. Units: SI (kg m^2, N m).
+
+use crate::error::{InputError, Result};
+use crate::structures::{self, MAX_DOF, StructurePattern, ZeroElements};
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Relative size below which an off-diagonal element of M_p counts as zero:
+/// `|M_p(i,j)| <= ZERO_TOLERANCE * sqrt(M_p(i,i) M_p(j,j))`.
+pub const ZERO_TOLERANCE: f64 = 1e-9;
+
+/// The file as written.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelFile {
+    /// Short name, used for log and output folders.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// The primary links (equivalent open-loop chain).
+    pub primary: PrimarySection,
+    /// One entry per transmission line, in column order of A.
+    pub motors: MotorsSection,
+    /// Optional design choices.
+    #[serde(default)]
+    pub design: DesignSection,
+}
+
+/// `[primary]`: the joint-space inertia of the primary links at the design posture.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PrimarySection {
+    /// M_p, rows of n numbers, in units of `mass_matrix_scale` kg m^2.
+    pub mass_matrix: Vec<Vec<f64>>,
+    /// kg m^2 per unit of `mass_matrix` (default 1; the paper writes 1e-7).
+    #[serde(default = "one")]
+    pub mass_matrix_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// `[motors]`: per transmission line k = 1..n+1.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotorsSection {
+    /// Inertia of input link k (rotor and first gear) about its own axis, kg m^2.
+    pub input_inertia: Vec<f64>,
+    /// Direction of motor k's torque on its input link, +1 or -1 along the link's axis.
+    pub direction: Vec<i32>,
+}
+
+/// `[design]`: choices the designer may fix; the rest is chosen by rbr.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesignSection {
+    /// Structure label, e.g. `g^2s^2-7`; default: the best admissible one.
+    pub structure: Option<String>,
+    /// Values for the free parameters of the solution family.
+    #[serde(default)]
+    pub free: Vec<FreeChoice>,
+}
+
+/// A free parameter fixed by the designer: the inertia share ratio
+/// `w_line A(joint,line)^2 / (w_ref A(joint,ref)^2)` (the paper's k^2 for joint 3,
+/// lines 3 over 1, with equal input inertias).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FreeChoice {
+    /// Joint, 1-based.
+    pub joint: usize,
+    /// Transmission line (column of A), 1-based.
+    pub line: usize,
+    /// Reference line, 1-based.
+    pub reference_line: usize,
+    /// Value of the share ratio (> 0).
+    pub share_ratio: f64,
+}
+
+/// A validated model.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Where it was read from.
+    pub path: PathBuf,
+    /// Name from the file.
+    pub name: String,
+    /// Joint-space inertia of the primary links at the design posture, kg m^2.
+    pub m_p: DMatrix<f64>,
+    /// Input-link inertias, kg m^2 (W's diagonal).
+    pub input_inertia: Vec<f64>,
+    /// Motor directions, +1 or -1.
+    pub direction: Vec<i8>,
+    /// Structure fixed by the model, if any (checked admissible).
+    pub structure: Option<StructurePattern>,
+    /// Free parameters fixed by the model.
+    pub free: Vec<FreeChoice>,
+}
+
+impl Model {
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.m_p.nrows()
+    }
+    /// Off-diagonal elements of M_p that are zero (see [`ZERO_TOLERANCE`]).
+    pub fn zeros(&self) -> ZeroElements {
+        zero_elements(&self.m_p)
+    }
+}
+
+/// Zero off-diagonal elements of a symmetric matrix (see [`ZERO_TOLERANCE`]).
+pub fn zero_elements(m: &DMatrix<f64>) -> ZeroElements {
+    let n = m.nrows();
+    ZeroElements::new(
+        (0..n)
+            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+            .filter(|&(i, j)| m[(i, j)].abs() <= ZERO_TOLERANCE * (m[(i, i)] * m[(j, j)]).sqrt()),
+    )
+}
+
+/// Read and validate a model file.
+pub fn load(path: &Path) -> Result<Model> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        InputError::new(format!("cannot read the model file: {e}"))
+            .in_file(path)
+            .fix("give the path of a model TOML file, e.g. models/chen-yao-3dof.toml")
+    })?;
+    parse(&text).map_err(|e| e.in_file(path)).map(|mut m| {
+        m.path = path.to_path_buf();
+        m
+    })
+}
+
+/// Parse and validate model text (errors carry no file name).
+pub fn parse(text: &str) -> Result<Model> {
+    let file: ModelFile = toml::from_str(text).map_err(|e| {
+        InputError::new(format!("malformed model file: {}", e.message().trim()))
+            .field(toml_location(text, e.span()))
+            .fix("see the model file format in README.md")
+    })?;
+    validate(file)
+}
+
+fn toml_location(text: &str, span: Option<std::ops::Range<usize>>) -> String {
+    match span {
+        Some(r) => {
+            let line = text[..r.start.min(text.len())].matches('\n').count() + 1;
+            format!("line {line}")
+        }
+        None => "file".into(),
+    }
+}
+
+fn validate(file: ModelFile) -> Result<Model> {
+    let rows = &file.primary.mass_matrix;
+    let n = rows.len();
+    let field = "primary.mass_matrix";
+    if n == 0 || n > MAX_DOF {
+        return Err(InputError::new(format!(
+            "M_p has {n} rows; rbr designs mechanisms with 1 to {MAX_DOF} joints"
+        ))
+        .field(field));
+    }
+    if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != n) {
+        return Err(InputError::new(format!(
+            "M_p must be square: row {} has {} values, expected {n}",
+            i + 1,
+            r.len()
+        ))
+        .field(field)
+        .fix("write one row of n numbers per joint"));
+    }
+    let scale = file.primary.mass_matrix_scale;
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(
+            InputError::new(format!("must be a positive finite number, got {scale}"))
+                .field("primary.mass_matrix_scale"),
+        );
+    }
+    let m_p = DMatrix::from_fn(n, n, |i, j| rows[i][j] * scale);
+    check_mass_matrix(&m_p).map_err(|e| e.field(field))?;
+
+    let k = n + 1;
+    let w = &file.motors.input_inertia;
+    if w.len() != k {
+        return Err(InputError::new(format!(
+            "{} values given, expected {k} (one per motor: n+1 for {n} joints)",
+            w.len()
+        ))
+        .field("motors.input_inertia"));
+    }
+    if let Some((i, v)) = w
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+    {
+        return Err(InputError::new(format!(
+            "input link {} has inertia {v}; it must be a positive finite number (kg m^2)",
+            i + 1
+        ))
+        .field("motors.input_inertia"));
+    }
+    let d = &file.motors.direction;
+    if d.len() != k {
+        return Err(InputError::new(format!(
+            "{} values given, expected {k} (one per motor)",
+            d.len()
+        ))
+        .field("motors.direction"));
+    }
+    if let Some((i, v)) = d.iter().enumerate().find(|(_, v)| v.abs() != 1) {
+        return Err(
+            InputError::new(format!("motor {} has direction {v}", i + 1))
+                .field("motors.direction")
+                .fix("use +1 or -1 (the sign of the motor's torque along its axis)"),
+        );
+    }
+    let zeros = zero_elements(&m_p);
+    let structure = match &file.design.structure {
+        None => None,
+        Some(label) => {
+            let p = structures::by_label(n, label).ok_or_else(|| {
+                InputError::new(format!("unknown structure label `{label}` for {n} joints"))
+                    .field("design.structure")
+                    .fix(format!("list the labels with `rbr structures --dof {n}`"))
+            })?;
+            structures::admissibility(&p, &zeros).map_err(|why| {
+                InputError::new(format!("structure {label} is not admissible for this M_p: {why}"))
+                    .field("design.structure")
+                    .fix(format!(
+                        "choose one listed by `rbr structures --dof {n} --admissible{}`, or leave it out",
+                        zeros
+                            .pairs()
+                            .iter()
+                            .map(|(i, j)| format!(" --zero {},{}", i + 1, j + 1))
+                            .collect::<String>()
+                    ))
+            })?;
+            Some(p)
+        }
+    };
+    for (idx, f) in file.design.free.iter().enumerate() {
+        let field = format!("design.free[{idx}]");
+        if !(1..=n).contains(&f.joint) {
+            return Err(
+                InputError::new(format!("joint {} is not in 1..={n}", f.joint)).field(field),
+            );
+        }
+        for l in [f.line, f.reference_line] {
+            if !(1..=k).contains(&l) {
+                return Err(InputError::new(format!("line {l} is not in 1..={k}")).field(field));
+            }
+        }
+        if f.line == f.reference_line {
+            return Err(InputError::new("line and reference_line must differ").field(field));
+        }
+        if !(f.share_ratio.is_finite() && f.share_ratio > 0.0) {
+            return Err(InputError::new(format!(
+                "share_ratio {} must be a positive finite number",
+                f.share_ratio
+            ))
+            .field(field));
+        }
+    }
+    Ok(Model {
+        path: PathBuf::new(),
+        name: file.name,
+        m_p,
+        input_inertia: w.clone(),
+        direction: d.iter().map(|&v| v as i8).collect(),
+        structure,
+        free: file.design.free.clone(),
+    })
+}
+
+/// A joint-space inertia must be finite, symmetric and positive definite.
+pub fn check_mass_matrix(m: &DMatrix<f64>) -> Result<()> {
+    if let Some(((i, j), v)) = m
+        .iter()
+        .enumerate()
+        .map(|(idx, v)| ((idx % m.nrows(), idx / m.nrows()), v))
+        .find(|(_, v)| !v.is_finite())
+    {
+        return Err(
+            InputError::new(format!("element ({},{}) is {v}", i + 1, j + 1))
+                .fix("every element must be a finite number"),
+        );
+    }
+    let n = m.nrows();
+    let size = m.diagonal().amax();
+    for i in 0..n {
+        for j in i + 1..n {
+            if (m[(i, j)] - m[(j, i)]).abs() > 1e-9 * size {
+                return Err(InputError::new(format!(
+                    "M_p is not symmetric: ({},{}) = {} but ({},{}) = {}",
+                    i + 1,
+                    j + 1,
+                    m[(i, j)],
+                    j + 1,
+                    i + 1,
+                    m[(j, i)]
+                ))
+                .fix("an inertia matrix is symmetric; write the same value in both places"));
+            }
+        }
+    }
+    if m.clone().cholesky().is_none() || m.diagonal().iter().any(|&v| v <= 0.0) {
+        return Err(InputError::new("M_p is not positive definite")
+            .fix("a joint-space inertia has positive kinetic energy for every motion; check the values and their signs"));
+    }
+    Ok(())
+}

@@ -1,0 +1,487 @@
+//! Human-readable reports of each stage's artifact.
+
+use crate::design::{Criterion, Design};
+use crate::structures::{self, Admissibility, StructurePattern, ZeroElements};
+use std::fmt::Write;
+
+/// A matrix as aligned rows, each indented.
+pub fn matrix(rows: &[Vec<f64>], indent: &str, fmt: impl Fn(f64) -> String) -> String {
+    let cells: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| r.iter().map(|&v| fmt(v)).collect())
+        .collect();
+    let width = cells.iter().flatten().map(String::len).max().unwrap_or(0);
+    cells
+        .iter()
+        .map(|r| {
+            let line: Vec<String> = r.iter().map(|c| format!("{c:>width$}")).collect();
+            format!("{indent}[ {} ]\n", line.join("  "))
+        })
+        .collect()
+}
+
+fn fixed(digits: usize) -> impl Fn(f64) -> String {
+    move |v| format!("{:.*}", digits, if v == 0.0 { 0.0 } else { v })
+}
+
+fn sci(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else {
+        format!("{v:.4e}")
+    }
+}
+
+fn sign_char(s: i8) -> &'static str {
+    if s > 0 { "+" } else { "-" }
+}
+
+fn signs_row(s: &[i8]) -> String {
+    s.iter().map(|&x| format!("{:>5}", sign_char(x))).collect()
+}
+
+/// Letter of the i-th row of a sign table: (a), (b), …
+fn case(i: usize) -> String {
+    format!("({})", (b'a' + (i % 26) as u8) as char)
+}
+
+/// The pattern list of `rbr structures`.
+pub fn structures(list: &[(StructurePattern, Option<Admissibility>)]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<12} {:>4} {:>5}  {:<16} pattern (rows, # = non-zero)",
+        "label", "nnz", "free", "motor joints"
+    );
+    for (p, a) in list {
+        let joints: Vec<String> = p.motor_joints().iter().map(|j| j.to_string()).collect();
+        let free = a.map_or("-".to_string(), |a| a.free_parameters.to_string());
+        let _ = writeln!(
+            s,
+            "{:<12} {:>4} {:>5}  {:<16} {}",
+            p.label,
+            p.nnz(),
+            free,
+            joints.join(" "),
+            p.rows_text()
+        );
+    }
+    let _ = writeln!(s, "{} pattern(s)", list.len());
+    s
+}
+
+/// The full design report.
+pub fn design(d: &Design) -> String {
+    let mut s = String::new();
+    let n = d.pattern.len();
+    let k = n + 1;
+    let _ = writeln!(
+        s,
+        "rbr design: {}  ({}-dof, {} unidirectional motors)",
+        d.model, n, k
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(s, "Primary inertia M_p at the design posture (kg m^2):");
+    s += &matrix(&d.m_p, "  ", sci);
+    let _ = writeln!(
+        s,
+        "Input-link inertias w (kg m^2): {}",
+        d.input_inertia
+            .iter()
+            .map(|v| sci(*v))
+            .collect::<Vec<_>>()
+            .join("  ")
+    );
+    let _ = writeln!(
+        s,
+        "Motor directions (sign of each motor's torque on its input link): {}",
+        d.direction
+            .iter()
+            .map(|&x| sign_char(x))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    let _ = writeln!(s);
+    let joints: Vec<String> = d.motor_joints.iter().map(|j| j.to_string()).collect();
+    let _ = writeln!(
+        s,
+        "1. Structure {}: motors on the axes of joints {}",
+        d.label,
+        joints.join(", ")
+    );
+    for (label, why) in &d.passed_over {
+        let _ = writeln!(s, "   (passed over {label}: {why})");
+    }
+    let pattern: Vec<Vec<f64>> = d
+        .pattern
+        .iter()
+        .map(|r| r.iter().map(|&b| f64::from(b)).collect())
+        .collect();
+    s += &matrix(&pattern, "   ", |v| {
+        if v == 1.0 { "#".into() } else { "0".into() }
+    });
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "2. Inner signs (Table 5): combinations that let M_p's zero elements cancel"
+    );
+    match &d.inner_signs {
+        Some(t) => {
+            let _ = writeln!(
+                s,
+                "       {}",
+                t.elements
+                    .iter()
+                    .map(|e| format!("{e:>5}"))
+                    .collect::<String>()
+            );
+            for (i, c) in t.cancelling.iter().enumerate() {
+                let tag = if t.matching.contains(c) {
+                    "  matches the signs of M_p"
+                } else {
+                    ""
+                };
+                let chosen = if *c == d.chosen_inner_signs {
+                    ", chosen"
+                } else {
+                    ""
+                };
+                let _ = writeln!(s, "   {:<4}{}{tag}{chosen}", case(i), signs_row(c));
+            }
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "   (too many inner elements to list; chosen signs: {})",
+                signs_row(&d.chosen_inner_signs)
+            );
+        }
+    }
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "3. Outer signs (Table 6): signs of a_kk by the row rule (every joint gets partial torques of both signs)"
+    );
+    let names: String = (1..=k)
+        .map(|i| format!("{:>5}", format!("a{i}{i}")))
+        .collect();
+    let _ = writeln!(s, "       {names}");
+    let chosen: Vec<i8> = d.outer.iter().map(|v| v.signum() as i8).collect();
+    for (i, c) in d.outer_signs.row_rule.iter().enumerate() {
+        let exact = if d.outer_signs.exact.contains(c) {
+            "  exact rule holds"
+        } else {
+            "  exact rule fails"
+        };
+        let tag = if *c == chosen { ", chosen" } else { "" };
+        let _ = writeln!(s, "   {:<4}{}{exact}{tag}", case(i), signs_row(c));
+    }
+    let _ = writeln!(
+        s,
+        "   exact rule: the null vector of A has exactly the motor directions' signs"
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(s, "4-5. Gear ratios from the inertia match M_p = A W A^T");
+    for f in &d.free {
+        let how = match d.criterion {
+            Criterion::Given => "given",
+            Criterion::LogCentre => {
+                "log-centre criterion: geometric centre of its range, or one decade inside a one-sided range"
+            }
+        };
+        let _ = writeln!(
+            s,
+            "   free parameter {} = w{} A({},{})^2 / (w{} A({},{})^2) = {:.6}  ({how})",
+            f.symbol(),
+            f.line,
+            f.joint,
+            f.line,
+            f.reference_line,
+            f.joint,
+            f.reference_line,
+            f.share_ratio
+        );
+        let lo = f.range.0.map_or("0".to_string(), |v| format!("{v:.6}"));
+        let hi = f.range.1.map_or("inf".to_string(), |v| format!("{v:.6}"));
+        let _ = writeln!(
+            s,
+            "     feasible range {lo} < {} < {hi}  (others held)",
+            f.symbol()
+        );
+        let _ = writeln!(s, "     below: {}", f.lower_limit);
+        let _ = writeln!(s, "     above: {}", f.upper_limit);
+    }
+    let _ = writeln!(s, "   inner matrix A_i:");
+    s += &matrix(&d.inner, "     ", fixed(4));
+    let _ = writeln!(
+        s,
+        "   outer matrix A_o = diag({})",
+        d.outer
+            .iter()
+            .map(|v| format!("{v:.4}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let _ = writeln!(
+        s,
+        "   structure matrix A = A_i A_o (N m on joint j per N m of motor k):"
+    );
+    s += &matrix(&d.structure_matrix, "     ", fixed(4));
+    let _ = writeln!(
+        s,
+        "   residual max|A W A^T - M_p| / max M_p(i,i) = {:.1e}",
+        d.residual
+    );
+    let _ = writeln!(s);
+    let nv: Vec<String> = d.null_vector.iter().map(|v| format!("{v:.4}")).collect();
+    let _ = writeln!(
+        s,
+        "Backlash-free: {} - null vector of A ({}) {} the motor directions' signs; row rule {}",
+        if d.backlash_free { "yes" } else { "NO" },
+        nv.join(", "),
+        if d.backlash_free {
+            "has"
+        } else {
+            "does not have"
+        },
+        if d.row_rule_holds { "holds" } else { "fails" }
+    );
+    let _ = writeln!(s);
+    let acc = &d.acceleration;
+    let _ = writeln!(
+        s,
+        "Acceleration at the design posture (input-link inertias only):"
+    );
+    let _ = writeln!(s, "   M_tot = M_p + A W A^T (kg m^2):");
+    s += &matrix(&acc.m_tot, "     ", sci);
+    let _ = writeln!(s, "   G = M_tot^-1 A (rad/s^2 per N m of motor torque):");
+    s += &matrix(&acc.g, "     ", fixed(2));
+    let _ = writeln!(
+        s,
+        "   acceleration capacity sigma_min(G) = {:.2} rad/s^2 per N m",
+        acc.capacity
+    );
+    let _ = writeln!(
+        s,
+        "   inertia-match identity G W G^T = M_p^-1 / 4: max relative deviation {:.1e}",
+        acc.identity_residual
+    );
+    s
+}
+
+/// Heading of an admissibility-table column.
+fn zero_set_heading(z: &ZeroElements) -> String {
+    if z.pairs().is_empty() {
+        "non-zero M_p".into()
+    } else {
+        let parts: Vec<String> = z
+            .pairs()
+            .iter()
+            .map(|(i, j)| format!("M_p({},{})", i + 1, j + 1))
+            .collect();
+        format!("zero {}", parts.join("; "))
+    }
+}
+
+fn numbers(v: &[usize]) -> String {
+    v.iter().map(usize::to_string).collect::<Vec<_>>().join(" ")
+}
+
+/// Computed admissibility table as Markdown: per series, the admissible pattern numbers
+/// in every column of zero elements (the paper's Tables 3 and 4).
+pub fn admissibility_table(dof: usize) -> String {
+    let sets = structures::zero_sets(dof);
+    let all = structures::enumerate(dof);
+    let mut series: Vec<String> = Vec::new();
+    for p in &all {
+        if !series.contains(&p.series()) {
+            series.push(p.series());
+        }
+    }
+    let mut s = String::new();
+    let heads: Vec<String> = sets.iter().map(zero_set_heading).collect();
+    let _ = writeln!(s, "| series | {} |", heads.join(" | "));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(sets.len()));
+    for name in &series {
+        let cells: Vec<String> = sets
+            .iter()
+            .map(|z| {
+                let v: Vec<usize> = all
+                    .iter()
+                    .filter(|p| p.series() == *name && structures::admissibility(p, z).is_ok())
+                    .map(structures::number_in_series)
+                    .collect();
+                numbers(&v)
+            })
+            .collect();
+        let _ = writeln!(s, "| {name} | {} |", cells.join(" | "));
+    }
+    let counts: Vec<String> = sets
+        .iter()
+        .map(|z| {
+            all.iter()
+                .filter(|p| structures::admissibility(p, z).is_ok())
+                .count()
+                .to_string()
+        })
+        .collect();
+    let _ = writeln!(s, "| **count** | {} |", counts.join(" | "));
+    s
+}
+
+/// The document comparing the computed admissibility table with the printed one
+/// (`docs/admissibility-tables.md`), with the reason for every cell that differs.
+pub fn admissibility_comparison() -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "# Admissible structure matrices: computed Tables 3 and 4 against the printed ones\n"
+    );
+    let _ = writeln!(
+        s,
+        "Generated by `cargo test` (test `admissibility_doc_is_current`; regenerate with"
+    );
+    let _ = writeln!(
+        s,
+        "`RBR_BLESS=1 cargo test --release admissibility_doc`). Rule applied per element of M_p"
+    );
+    let _ = writeln!(
+        s,
+        "(Axioms 1 and 2 with the count rule, `src/structures.rs`):\n"
+    );
+    let _ = writeln!(
+        s,
+        "- `M_p(i,j) != 0`: at least one transmission line drives both joints i and j;"
+    );
+    let _ = writeln!(
+        s,
+        "- `M_p(i,j) = 0`: either no line drives both (the equation is trivially satisfied) or at"
+    );
+    let _ = writeln!(
+        s,
+        "  least two do (their terms can cancel) - never exactly one;"
+    );
+    let _ = writeln!(
+        s,
+        "- non-zeros of A > number of equations of `M_p = A W A^T` not trivially satisfied.\n"
+    );
+    let _ = writeln!(
+        s,
+        "Cells list pattern numbers within each series (`7` in the g^2s^2 row is g^2s^2-7).\n"
+    );
+    for dof in [2usize, 3] {
+        let name = if dof == 2 {
+            "Table 3 (2-dof)"
+        } else {
+            "Table 4 (3-dof)"
+        };
+        let _ = writeln!(s, "## {name}, computed\n");
+        s += &admissibility_table(dof);
+        let _ = writeln!(s, "\n## {name}, printed in the seed text\n");
+        let sets = structures::zero_sets(dof);
+        let heads: Vec<String> = sets.iter().map(zero_set_heading).collect();
+        let _ = writeln!(s, "| series | {} |", heads.join(" | "));
+        let _ = writeln!(s, "|---|{}", "---|".repeat(sets.len()));
+        let printed = structures::printed_admissibility_table(dof);
+        for (series, cols) in printed {
+            let cells: Vec<String> = cols.iter().map(|c| numbers(c)).collect();
+            let _ = writeln!(s, "| {series} | {} |", cells.join(" | "));
+        }
+        let counts: Vec<String> = (0..sets.len())
+            .map(|c| {
+                printed
+                    .iter()
+                    .map(|(_, cols)| cols[c].len())
+                    .sum::<usize>()
+                    .to_string()
+            })
+            .collect();
+        let _ = writeln!(s, "| **count** | {} |", counts.join(" | "));
+        let _ = writeln!(s, "\n## {name}, differences\n");
+        let diffs = admissibility_differences(dof);
+        if diffs.is_empty() {
+            let _ = writeln!(s, "None: the computed table equals the printed one.\n");
+        } else {
+            let _ = writeln!(s, "| column | pattern | printed | computed | reason |");
+            let _ = writeln!(s, "|---|---|---|---|---|");
+            for d in &diffs {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {} | {} |",
+                    d.column,
+                    d.label,
+                    yes_no(d.printed),
+                    yes_no(!d.printed),
+                    d.reason
+                );
+            }
+            let _ = writeln!(s, "\n{} cell(s) differ.\n", diffs.len());
+        }
+    }
+    s
+}
+
+fn yes_no(b: bool) -> &'static str {
+    if b { "listed" } else { "not listed" }
+}
+
+/// One cell where the printed table and the computed one differ.
+pub struct Difference {
+    /// Column heading.
+    pub column: String,
+    /// Pattern label.
+    pub label: String,
+    /// Whether the printed table lists it (then the computed one does not, and vice versa).
+    pub printed: bool,
+    /// Why the computed table decides otherwise.
+    pub reason: String,
+}
+
+/// Cells where the printed table differs from the computed one, with reasons.
+pub fn admissibility_differences(dof: usize) -> Vec<Difference> {
+    let sets = structures::zero_sets(dof);
+    let all = structures::enumerate(dof);
+    let printed = structures::printed_admissibility_table(dof);
+    let mut out = Vec::new();
+    for (c, z) in sets.iter().enumerate() {
+        for p in &all {
+            let listed = printed
+                .iter()
+                .find(|(series, _)| *series == p.series())
+                .is_some_and(|(_, cols)| cols[c].contains(&structures::number_in_series(p)));
+            let verdict = structures::admissibility(p, z);
+            if listed == verdict.is_ok() {
+                continue;
+            }
+            let reason = match verdict {
+                Err(why) => format!("inadmissible - {why}"),
+                Ok(a) => {
+                    let mut why = String::from("admissible - ");
+                    let n = p.dof;
+                    let pairs: Vec<String> = (0..n)
+                        .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+                        .map(|(i, j)| {
+                            let kind = if z.contains(i, j) { "zero" } else { "non-zero" };
+                            format!(
+                                "({},{}) {kind}: {} line(s)",
+                                i + 1,
+                                j + 1,
+                                p.coupling_count(i, j)
+                            )
+                        })
+                        .collect();
+                    why += &pairs.join(", ");
+                    why += &format!("; {} non-zeros > {} equations", a.nnz, a.equations);
+                    why
+                }
+            };
+            out.push(Difference {
+                column: zero_set_heading(z),
+                label: p.label.clone(),
+                printed: listed,
+                reason,
+            });
+        }
+    }
+    out
+}
