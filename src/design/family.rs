@@ -15,10 +15,11 @@ use nalgebra::{DMatrix, DVector};
 pub const SOLVED: f64 = 1e-13;
 /// A structural element smaller than this (dimensionless) counts as vanished.
 const VANISHED: f64 = 1e-9;
-/// Newton iterations before a warm-started solve counts as failed (no solution nearby).
-const NEWTON_ITERATIONS: usize = 8;
-/// Resolution of a range boundary in ln(rho) (relative resolution of rho).
-const BOUNDARY_TOLERANCE: f64 = 1e-7;
+/// Jacobian factorizations before a warm-started solve counts as failed (no solution
+/// nearby); chord steps in between are bounded by three times as many.
+const NEWTON_ITERATIONS: usize = 10;
+/// Resolution of a reported range boundary in ln(rho) (relative resolution of rho).
+pub const BOUNDARY_TOLERANCE: f64 = 1e-7;
 /// A dimensionless element this small next to a boundary is what vanishes there (at a
 /// fold it scales as the square root of the distance, ~3e-4 at the tolerance).
 const VANISHING_NEAR_BOUNDARY: f64 = 1e-2;
@@ -298,26 +299,67 @@ impl InertiaMatch {
         };
         let mut x = x0.clone();
         let mut gx = g(&x)?;
-        for _ in 0..NEWTON_ITERATIONS {
+        // Chord iterations: the factorized Jacobian is kept while it still contracts the
+        // residual at least fourfold per step, and refreshed otherwise.
+        let mut factor: Option<(
+            DMatrix<f64>,
+            nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+        )> = None;
+        let mut factorizations = 0;
+        for _ in 0..3 * NEWTON_ITERATIONS {
             if gx.amax() < SOLVED {
                 return Some(x);
             }
-            let jac = self.augmented_jacobian(params, &x);
-            let step = if jac.is_square() {
-                jac.lu().solve(&gx)?
-            } else {
-                // More equations than unknowns (dependent rows): normal equations.
-                (jac.transpose() * &jac)
-                    .lu()
-                    .solve(&(jac.transpose() * &gx))?
+            let reused = factor.is_some();
+            if !reused {
+                factorizations += 1;
+                if factorizations > NEWTON_ITERATIONS {
+                    return None;
+                }
+            }
+            let (jac, lu) = match factor.take() {
+                Some(f) => f,
+                None => {
+                    let jac = self.augmented_jacobian(params, &x);
+                    // More equations than unknowns (dependent rows): normal equations.
+                    let lhs = if jac.is_square() {
+                        jac.clone()
+                    } else {
+                        jac.transpose() * &jac
+                    };
+                    (jac, lhs.lu())
+                }
             };
+            let rhs = if jac.is_square() {
+                gx.clone()
+            } else {
+                jac.transpose() * &gx
+            };
+            let step = lu.solve(&rhs)?;
+            if reused {
+                // A kept factor must contract at once; otherwise refresh it here.
+                let x_new = &x - &step;
+                match g(&x_new) {
+                    Some(g_new) if g_new.norm() < 0.25 * gx.norm() || g_new.amax() < SOLVED => {
+                        x = x_new;
+                        gx = g_new;
+                        factor = Some((jac, lu));
+                    }
+                    _ => {}
+                }
+                continue;
+            }
             let mut t = 1.0;
             loop {
                 let x_new = &x - &step * t;
                 if let Some(g_new) = g(&x_new) {
                     if g_new.norm() < gx.norm() || g_new.amax() < SOLVED {
+                        let contracted = t == 1.0 && g_new.norm() < 0.25 * gx.norm();
                         x = x_new;
                         gx = g_new;
+                        if contracted {
+                            factor = Some((jac, lu));
+                        }
                         break;
                     }
                 }
@@ -340,16 +382,18 @@ impl InertiaMatch {
     /// Feasible range of parameter `which` with the others held, from solution x.
     /// Feasible means: every structural element keeps its sign (none vanishes), and every
     /// component of the null vector keeps its sign (the backlash-free condition).
+    /// `tolerance` is the resolution of each boundary in ln(rho).
     pub fn range(
         &self,
         params: &[ShareRatio],
         targets: &[f64],
         which: usize,
         x: &DVector<f64>,
+        tolerance: f64,
     ) -> (Boundary, Boundary) {
         let signs = signature(self, x);
-        let down = self.walk(params, targets, which, x, &signs, -1.0);
-        let up = self.walk(params, targets, which, x, &signs, 1.0);
+        let down = self.walk(params, targets, which, x, &signs, -1.0, tolerance);
+        let up = self.walk(params, targets, which, x, &signs, 1.0, tolerance);
         (down, up)
     }
 
@@ -364,6 +408,7 @@ impl InertiaMatch {
         x0: &DVector<f64>,
         signs: &(Vec<f64>, Vec<f64>),
         dir: f64,
+        tolerance: f64,
     ) -> Boundary {
         let phi0 = targets[which];
         let mut t = targets.to_vec();
@@ -377,22 +422,39 @@ impl InertiaMatch {
         };
         let mut ok = (phi0, x0.clone());
         let mut previous: Option<(f64, DVector<f64>)> = None;
-        let mut fail: Option<(f64, Option<String>)> = None;
+        // The nearest failed trial, why, and how far from a feasible point it was tried.
+        let mut fail: Option<(f64, Option<String>, f64)> = None;
         let mut step = 0.25;
         let mut just_predicted = false;
         loop {
             let trial = match &fail {
                 None => ok.0 + dir * step,
-                Some((phi_fail, _)) => {
-                    if (phi_fail - ok.0).abs() <= BOUNDARY_TOLERANCE {
-                        break;
+                Some((phi_fail, _, tried_from)) => {
+                    let gap = (phi_fail - ok.0).abs();
+                    if gap <= tolerance {
+                        if *tried_from <= 10.0 * tolerance {
+                            break;
+                        }
+                        // A failure seen from afar may be the solver's, not the family's:
+                        // confirm it from next door.
+                        let phi_fail = *phi_fail;
+                        match attempt(phi_fail, &ok.1) {
+                            Ok(x) => {
+                                ok = (phi_fail, x);
+                                fail = None;
+                                step = 16.0 * tolerance;
+                            }
+                            Err(why) => fail = Some((phi_fail, why, gap)),
+                        }
+                        continue;
                     }
                     let predicted = previous.as_ref().and_then(|p| fold_prediction(p, &ok));
+                    let phi_fail = *phi_fail;
                     match predicted {
                         // Just past a feasible prediction: closes the bracket if it was right.
-                        _ if just_predicted => ok.0 + dir * BOUNDARY_TOLERANCE * 0.5,
+                        _ if just_predicted => ok.0 + dir * tolerance * 0.5,
                         Some(p) if (p - ok.0) * dir > 0.0 && (phi_fail - p) * dir > 0.0 => {
-                            p - dir * BOUNDARY_TOLERANCE * 0.25
+                            p - dir * tolerance * 0.25
                         }
                         _ => 0.5 * (ok.0 + phi_fail),
                     }
@@ -415,21 +477,21 @@ impl InertiaMatch {
                 Ok(x) => {
                     let last = std::mem::replace(&mut ok, (trial, x));
                     // Keep well-separated points for the prediction.
-                    if (trial - last.0).abs() > 10.0 * BOUNDARY_TOLERANCE {
+                    if (trial - last.0).abs() > 10.0 * tolerance {
                         previous = Some(last);
                     }
                     step = (step * 2.0).min(1.0);
                     just_predicted = from_prediction;
                 }
                 Err(why) => {
-                    fail = Some((trial, why));
+                    fail = Some((trial, why, (trial - ok.0).abs()));
                     just_predicted = false;
                 }
             }
         }
         // An element vanishing next to the boundary is the cause, whatever failed beyond.
         let reason = match fail {
-            Some((_, Some(why))) if ok.1.amin() >= VANISHING_NEAR_BOUNDARY => why,
+            Some((_, Some(why), _)) if ok.1.amin() >= VANISHING_NEAR_BOUNDARY => why,
             _ => self.vanishing(&ok.1),
         };
         Boundary {
