@@ -1,22 +1,36 @@
-//! Benchmarks: structure enumeration for n = 6 and the paper's design (issue targets:
-//! under 100 ms and under 1 ms in release on the 2-core build machine).
+//! Benchmarks. Targets: enumerating n = 6 in under 100 ms, the paper's design in under
+//! 1 ms (release, 2-core build machine). Baselines in the same run: enumerating n = 5, and
+//! one bare solve of the inertia-match equations for the paper's pattern.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use rbr::design::family::InertiaMatch;
 use std::hint::black_box;
 use std::path::Path;
 
-fn enumerate_n6(c: &mut Criterion) {
+fn enumeration(c: &mut Criterion) {
+    c.bench_function("enumerate structures n=5 (baseline)", |b| {
+        b.iter(|| black_box(rbr::structures::enumerate(5)).len())
+    });
     c.bench_function("enumerate structures n=6", |b| {
         b.iter(|| black_box(rbr::structures::enumerate(6)).len())
     });
 }
 
-fn design_paper(c: &mut Criterion) {
+fn design(c: &mut Criterion) {
     let model = rbr::model::load(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/models/chen-yao-3dof.toml"
     )))
     .expect("shipped model");
+    let pattern = model
+        .structure
+        .clone()
+        .expect("the paper's model names its structure");
+    let im = InertiaMatch::new(&pattern, &model.m_p);
+    let start = nalgebra::DVector::from_element(im.unknowns(), 0.5);
+    c.bench_function("inertia match, one solve (baseline)", |b| {
+        b.iter(|| black_box(im.solve_from(start.clone())))
+    });
     c.bench_function("design chen-yao-3dof", |b| {
         b.iter(|| black_box(rbr::design::design(&model).expect("design")))
     });
@@ -25,6 +39,6 @@ fn design_paper(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(4));
-    targets = enumerate_n6, design_paper
+    targets = enumeration, design
 }
 criterion_main!(benches);

@@ -171,15 +171,24 @@ pub fn design(model: &Model) -> Result<Design> {
         .iter()
         .map(|(l, w)| format!("{l}: {w}"))
         .collect();
+    let (field, fix) = if !model.free.is_empty() {
+        (
+            "design.free",
+            "choose share ratios inside the feasible range, or leave design.free out",
+        )
+    } else if model.structure.is_some() {
+        (
+            "design.structure",
+            "choose another admissible structure, or leave design.structure out",
+        )
+    } else {
+        ("primary.mass_matrix", "check M_p")
+    };
     Err(
         InputError::new(format!("no feasible design: {}", detail.join("; ")))
             .in_file(&model.path)
-            .field(if model.structure.is_some() {
-                "design.structure"
-            } else {
-                "primary.mass_matrix"
-            })
-            .fix("choose another structure, other free parameters, or check M_p"),
+            .field(field)
+            .fix(fix),
     )
 }
 
@@ -481,11 +490,6 @@ pub fn design_with(
     zeros: &ZeroElements,
 ) -> std::result::Result<Design, String> {
     structures::admissibility(p, zeros).map_err(|e| e.to_string())?;
-    if !model.free.is_empty() && model.structure.is_none() {
-        return Err(
-            "free parameters are given without a structure; name it in design.structure".into(),
-        );
-    }
     let im = InertiaMatch::new(p, &model.m_p);
     let table = signs::inner_table(p, &model.m_p, zeros);
     if let Some(t) = &table {

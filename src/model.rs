@@ -242,6 +242,13 @@ fn validate(file: ModelFile) -> Result<Model> {
             Some(p)
         }
     };
+    if !file.design.free.is_empty() && structure.is_none() {
+        return Err(
+            InputError::new("free parameters are given without a structure")
+                .field("design.free")
+                .fix("name the structure in design.structure (its free parameters depend on it)"),
+        );
+    }
     for (idx, f) in file.design.free.iter().enumerate() {
         let field = format!("design.free[{idx}]");
         if !(1..=n).contains(&f.joint) {

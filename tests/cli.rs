@@ -1,0 +1,313 @@
+//! The `rbr` command line: outputs, JSON shapes, and errors on bad input (exit code 2,
+//! message naming the file and the field).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const RBR: &str = env!("CARGO_BIN_EXE_rbr");
+const PAPER_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/chen-yao-3dof.toml");
+
+fn rbr(args: &[&str]) -> Output {
+    Command::new(RBR).args(args).output().expect("run rbr")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn structures_json_lists_table2() {
+    let o = rbr(&["structures", "--dof", "3", "--json"]);
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let list = v.as_array().unwrap();
+    assert_eq!(list.len(), 34);
+    assert_eq!(list[0]["label"], "g^4-1");
+    assert_eq!(list[33]["label"], "g^2se-8");
+    let g2s2_7 = list.iter().find(|p| p["label"] == "g^2s^2-7").unwrap();
+    assert_eq!(
+        g2s2_7["pattern"],
+        serde_json::json!([[1, 1, 0, 0], [1, 0, 1, 1], [1, 0, 1, 0]])
+    );
+    assert_eq!(g2s2_7["nnz"], 7);
+}
+
+#[test]
+fn structures_admissible_with_zero_element() {
+    let o = rbr(&["structures", "--dof", "3", "--zero", "2,3"]);
+    assert!(o.status.success());
+    let text = stdout(&o);
+    let rows: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .filter(|l| l.starts_with('g'))
+        .collect();
+    assert_eq!(rows.len(), 26);
+    assert!(rows[0].starts_with("g^2s^2-7"));
+    assert!(rows[1].starts_with("g^2se-4"));
+    assert!(text.contains("26 pattern(s)"));
+    let table = stdout(&rbr(&["structures", "--dof", "3", "--table"]));
+    assert!(
+        table.contains("| **count** | 29 | 26 | 22 | 26 | 20 | 23 | 20 | 19 |"),
+        "{table}"
+    );
+}
+
+#[test]
+fn design_report_prints_the_paper_design() {
+    let o = rbr(&["design", PAPER_MODEL]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    for needle in [
+        "Structure g^2s^2-7",
+        "0.806584 < rho[3: 3/1] < 8.876543",
+        "-1.7284",
+        "-2.2222",
+        "-1.2857",
+        "diag(6.3640, -12.6293, 10.9994, 7.6174)",
+        "-14.1421",
+        "Backlash-free: yes",
+        "(d)     -    -    -  matches the signs of M_p, chosen",
+        "(a)     +    -    +    +  exact rule holds, chosen",
+        "rad/s^2 per N m",
+    ] {
+        assert!(text.contains(needle), "missing `{needle}` in\n{text}");
+    }
+}
+
+#[test]
+fn design_json_has_the_documented_fields() {
+    let o = rbr(&["design", PAPER_MODEL, "--json"]);
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["label"], "g^2s^2-7");
+    for key in [
+        "structure_matrix",
+        "null_vector",
+        "inner",
+        "outer",
+        "free",
+        "backlash_free",
+        "acceleration",
+    ] {
+        assert!(!v[key].is_null(), "{key}");
+    }
+    assert_eq!(v["structure_matrix"].as_array().unwrap().len(), 3);
+    let free = &v["free"][0];
+    assert_eq!(free["share_ratio"], 1.0);
+    let range = free["range"].as_array().unwrap();
+    assert!((range[0].as_f64().unwrap() - 0.80658).abs() < 1e-4);
+    assert!((range[1].as_f64().unwrap() - 8.87654).abs() < 1e-4);
+}
+
+/// Write a model text into a fresh directory; returns (dir guard, path).
+fn model_file(text: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, text).unwrap();
+    (dir, path)
+}
+
+fn paper_text() -> String {
+    std::fs::read_to_string(PAPER_MODEL).unwrap()
+}
+
+/// Runs `rbr design` on a modified paper model; expects exit 2 and the needles.
+fn rejected(text: &str, needles: &[&str]) {
+    let (_dir, path) = model_file(text);
+    let o = rbr(&["design", path.to_str().unwrap()]);
+    let err = stderr(&o);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "exit code for:\n{text}\nstderr: {err}"
+    );
+    assert!(
+        stdout(&o).is_empty(),
+        "nothing printed on stdout: {}",
+        stdout(&o)
+    );
+    assert!(
+        err.contains(path.to_str().unwrap()),
+        "names the file: {err}"
+    );
+    for n in needles {
+        assert!(err.contains(n), "`{n}` not in: {err}");
+    }
+}
+
+const M_P: &str = "mass_matrix = [\n  [20000, -7000, -9000],\n  [-7000, 30000,     0],\n  [-9000,     0, 40000],\n]";
+
+#[test]
+fn bad_mass_matrices_are_rejected() {
+    let t = paper_text();
+    assert!(t.contains(M_P), "test fixture matches the shipped model");
+    rejected(
+        &t.replace(
+            M_P,
+            "mass_matrix = [[20000, -7000, -9000], [-7000, 30000], [-9000, 0, 40000]]",
+        ),
+        &["primary.mass_matrix", "square"],
+    );
+    rejected(
+        &t.replace(
+            M_P,
+            "mass_matrix = [[20000, -7000, -9000], [-7000, 30000, 5], [-9000, 0, 40000]]",
+        ),
+        &["primary.mass_matrix", "not symmetric"],
+    );
+    rejected(
+        &t.replace(
+            M_P,
+            "mass_matrix = [[20000, -70000, -9000], [-70000, 30000, 0], [-9000, 0, 40000]]",
+        ),
+        &["primary.mass_matrix", "positive definite"],
+    );
+    rejected(
+        &t.replace(
+            M_P,
+            "mass_matrix = [[nan, -7000, -9000], [-7000, 30000, 0], [-9000, 0, 40000]]",
+        ),
+        &["primary.mass_matrix", "NaN"],
+    );
+    rejected(
+        &t.replace(
+            M_P,
+            "mass_matrix = [[inf, -7000, -9000], [-7000, 30000, 0], [-9000, 0, 40000]]",
+        ),
+        &["primary.mass_matrix", "inf"],
+    );
+    let seven: Vec<String> = (0..7)
+        .map(|i| {
+            format!(
+                "[{}]",
+                (0..7)
+                    .map(|j| if i == j { "1" } else { "0" })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+        .collect();
+    rejected(
+        &t.replace(M_P, &format!("mass_matrix = [{}]", seven.join(", "))),
+        &["primary.mass_matrix", "1 to 6 joints"],
+    );
+    rejected(
+        &t.replace("mass_matrix_scale = 1e-7", "mass_matrix_scale = -1"),
+        &["primary.mass_matrix_scale"],
+    );
+}
+
+#[test]
+fn bad_motors_are_rejected() {
+    let t = paper_text();
+    rejected(
+        &t.replace(
+            "input_inertia = [1e-5, 1e-5, 1e-5, 1e-5]",
+            "input_inertia = [1e-5, 1e-5, 1e-5]",
+        ),
+        &["motors.input_inertia", "expected 4"],
+    );
+    rejected(
+        &t.replace(
+            "input_inertia = [1e-5, 1e-5, 1e-5, 1e-5]",
+            "input_inertia = [1e-5, 0.0, 1e-5, 1e-5]",
+        ),
+        &["motors.input_inertia", "positive"],
+    );
+    rejected(
+        &t.replace(
+            "input_inertia = [1e-5, 1e-5, 1e-5, 1e-5]",
+            "input_inertia = [1e-5, nan, 1e-5, 1e-5]",
+        ),
+        &["motors.input_inertia"],
+    );
+    rejected(
+        &t.replace("direction = [1, 1, -1, 1]", "direction = [1, 1, -1]"),
+        &["motors.direction", "expected 4"],
+    );
+    rejected(
+        &t.replace("direction = [1, 1, -1, 1]", "direction = [1, 0, -1, 1]"),
+        &["motors.direction", "+1 or -1"],
+    );
+}
+
+#[test]
+fn bad_design_choices_are_rejected() {
+    let t = paper_text();
+    rejected(
+        &t.replace("structure = \"g^2s^2-7\"", "structure = \"g^9-1\""),
+        &[
+            "design.structure",
+            "unknown structure label",
+            "rbr structures --dof 3",
+        ],
+    );
+    // g^2s^2-5 has no line driving joints 1 and 3, but M_p(1,3) != 0.
+    rejected(
+        &t.replace("structure = \"g^2s^2-7\"", "structure = \"g^2s^2-5\""),
+        &["design.structure", "Axiom 1", "--zero 2,3"],
+    );
+    rejected(
+        &t.replace("share_ratio = 1.0", "share_ratio = 20.0"),
+        &["design.free", "8.87"],
+    );
+    rejected(
+        &t.replace("structure = \"g^2s^2-7\"", ""),
+        &["design.free", "without a structure"],
+    );
+    rejected(
+        &t.replace("share_ratio = 1.0", "share_ratio = -1.0"),
+        &["design.free[0]", "positive"],
+    );
+    rejected(
+        &t.replace("joint = 3, line = 3", "joint = 4, line = 3"),
+        &["design.free[0]", "joint 4"],
+    );
+    rejected(
+        &t.replace("joint = 3, line = 3", "joint = 3, line = 2"),
+        &["structural zero"],
+    );
+}
+
+#[test]
+fn malformed_and_missing_files_are_rejected() {
+    let t = paper_text();
+    rejected(
+        &t.replace("[motors]", "[motors"),
+        &["malformed model file", "line"],
+    );
+    rejected(
+        &t.replace("[motors]", "[motors]\ntorque = 3"),
+        &["malformed model file", "torque"],
+    );
+    rejected(
+        &t.replace("name = \"chen-yao-3dof\"", ""),
+        &["malformed model file", "name"],
+    );
+    let missing = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/no-such-model.toml");
+    let o = rbr(&["design", missing.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no-such-model.toml") && stderr(&o).contains("cannot read"));
+}
+
+#[test]
+fn bad_command_line_arguments_exit_2() {
+    for args in [
+        vec!["structures", "--dof", "7"],
+        vec!["structures", "--dof", "0"],
+        vec!["structures", "--dof", "3", "--zero", "2,2"],
+        vec!["structures", "--dof", "3", "--zero", "1;3"],
+        vec!["structures", "--dof", "3", "--zero", "1,4"],
+        vec!["structures", "--dof", "4", "--table"],
+        vec!["frobnicate"],
+    ] {
+        let o = rbr(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).is_empty());
+    }
+}
