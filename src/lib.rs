@@ -5,6 +5,7 @@
 //! patterns), [`model`] (model files), [`design`] (signs and gear ratios), [`report`]
 //! (text and JSON output).
 
+pub mod arm;
 pub mod design;
 pub mod error;
 pub mod model;

@@ -1,6 +1,7 @@
 //! Mechanism model files (`models/<name>.toml`): the primary arm's inertia at the design
 //! posture, the motors, and optional design choices. Units: SI (kg m^2, N m).
 
+use crate::arm::{self, PrimaryArm};
 use crate::error::{InputError, Result};
 use crate::structures::{self, MAX_DOF, StructurePattern, ZeroElements};
 use nalgebra::DMatrix;
@@ -29,15 +30,20 @@ pub struct ModelFile {
     pub design: DesignSection,
 }
 
-/// `[primary]`: the joint-space inertia of the primary links at the design posture.
+/// `[primary]`: the primary links, as M_p at the design posture or as a URDF and a
+/// design posture.
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct PrimarySection {
     /// M_p, rows of n numbers, in units of `mass_matrix_scale` kg m^2.
-    pub mass_matrix: Vec<Vec<f64>>,
+    pub mass_matrix: Option<Vec<Vec<f64>>>,
     /// kg m^2 per unit of `mass_matrix` (default 1; the paper writes 1e-7).
     #[serde(default = "one")]
     pub mass_matrix_scale: f64,
+    /// URDF of the primary arm (path relative to the model file); M_p is computed from it.
+    pub urdf: Option<PathBuf>,
+    /// Design posture, joint angles in rad (with `urdf`).
+    pub posture: Option<Vec<f64>>,
 }
 
 fn one() -> f64 {
@@ -90,6 +96,8 @@ pub struct Model {
     pub name: String,
     /// Joint-space inertia of the primary links at the design posture, kg m^2.
     pub m_p: DMatrix<f64>,
+    /// The primary arm and its design posture (rad), when the model names a URDF.
+    pub arm: Option<(PrimaryArm, Vec<f64>)>,
     /// Input-link inertias, kg m^2 (W's diagonal).
     pub input_inertia: Vec<f64>,
     /// Motor directions, +1 or -1.
@@ -128,20 +136,81 @@ pub fn load(path: &Path) -> Result<Model> {
             .in_file(path)
             .fix("give the path of a model TOML file, e.g. models/chen-yao-3dof.toml")
     })?;
-    parse(&text).map_err(|e| e.in_file(path)).map(|mut m| {
-        m.path = path.to_path_buf();
-        m
-    })
+    let base = path.parent().unwrap_or(Path::new("."));
+    parse_in(&text, base)
+        .map_err(|e| e.in_file(path))
+        .map(|mut m| {
+            m.path = path.to_path_buf();
+            m
+        })
 }
 
-/// Parse and validate model text (errors carry no file name).
+/// Parse and validate model text; a URDF path is relative to the working directory.
 pub fn parse(text: &str) -> Result<Model> {
+    parse_in(text, Path::new("."))
+}
+
+/// Parse and validate model text whose relative paths start at `base` (errors carry no
+/// model file name; errors in a URDF name the URDF).
+pub fn parse_in(text: &str, base: &Path) -> Result<Model> {
     let file: ModelFile = toml::from_str(text).map_err(|e| {
         InputError::new(format!("malformed model file: {}", e.message().trim()))
             .field(toml_location(text, e.span()))
             .fix("see the model file format in README.md")
     })?;
-    validate(file)
+    validate(file, base)
+}
+
+/// M_p from the `[primary]` section: given directly, or from the URDF at the posture.
+fn primary_inertia(
+    p: &PrimarySection,
+    base: &Path,
+) -> Result<(DMatrix<f64>, Option<(PrimaryArm, Vec<f64>)>)> {
+    match (&p.mass_matrix, &p.urdf) {
+        (Some(_), Some(_)) | (None, None) => Err(InputError::new("give either mass_matrix or urdf (with posture), not both or neither")
+            .field("primary")
+            .fix("M_p at the design posture as `mass_matrix`, or the primary arm as `urdf` and `posture`")),
+        (Some(rows), None) => {
+            if p.posture.is_some() {
+                return Err(InputError::new("posture is only used with urdf").field("primary.posture"));
+            }
+            let n = rows.len();
+            if n == 0 || n > MAX_DOF {
+                return Err(InputError::new(format!("M_p has {n} rows; rbr designs mechanisms with 1 to {MAX_DOF} joints"))
+                    .field("primary.mass_matrix"));
+            }
+            if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != n) {
+                return Err(InputError::new(format!("M_p must be square: row {} has {} values, expected {n}", i + 1, r.len()))
+                    .field("primary.mass_matrix")
+                    .fix("write one row of n numbers per joint"));
+            }
+            let scale = p.mass_matrix_scale;
+            if !(scale.is_finite() && scale > 0.0) {
+                return Err(InputError::new(format!("must be a positive finite number, got {scale}")).field("primary.mass_matrix_scale"));
+            }
+            let m = DMatrix::from_fn(n, n, |i, j| rows[i][j] * scale);
+            check_mass_matrix(&m).map_err(|e| e.field("primary.mass_matrix"))?;
+            Ok((m, None))
+        }
+        (None, Some(urdf)) => {
+            let path = base.join(urdf);
+            let arm = arm::load_urdf(&path)?;
+            let q = p.posture.clone().ok_or_else(|| {
+                InputError::new("a URDF arm needs its design posture").field("primary.posture").fix(format!("give {} joint angles in rad", arm.dof()))
+            })?;
+            if q.len() != arm.dof() {
+                return Err(InputError::new(format!("{} angles given for {} joints of {}", q.len(), arm.dof(), path.display()))
+                    .field("primary.posture")
+                    .fix("one angle (rad) per revolute joint, base first"));
+            }
+            if q.iter().any(|v| !v.is_finite()) {
+                return Err(InputError::new("angles must be finite numbers (rad)").field("primary.posture"));
+            }
+            let m = arm.mass_matrix(&q);
+            check_mass_matrix(&m).map_err(|e| e.field("primary.urdf").in_file(&path))?;
+            Ok((m, Some((arm, q))))
+        }
+    }
 }
 
 fn toml_location(text: &str, span: Option<std::ops::Range<usize>>) -> String {
@@ -154,35 +223,9 @@ fn toml_location(text: &str, span: Option<std::ops::Range<usize>>) -> String {
     }
 }
 
-fn validate(file: ModelFile) -> Result<Model> {
-    let rows = &file.primary.mass_matrix;
-    let n = rows.len();
-    let field = "primary.mass_matrix";
-    if n == 0 || n > MAX_DOF {
-        return Err(InputError::new(format!(
-            "M_p has {n} rows; rbr designs mechanisms with 1 to {MAX_DOF} joints"
-        ))
-        .field(field));
-    }
-    if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != n) {
-        return Err(InputError::new(format!(
-            "M_p must be square: row {} has {} values, expected {n}",
-            i + 1,
-            r.len()
-        ))
-        .field(field)
-        .fix("write one row of n numbers per joint"));
-    }
-    let scale = file.primary.mass_matrix_scale;
-    if !(scale.is_finite() && scale > 0.0) {
-        return Err(
-            InputError::new(format!("must be a positive finite number, got {scale}"))
-                .field("primary.mass_matrix_scale"),
-        );
-    }
-    let m_p = DMatrix::from_fn(n, n, |i, j| rows[i][j] * scale);
-    check_mass_matrix(&m_p).map_err(|e| e.field(field))?;
-
+fn validate(file: ModelFile, base: &Path) -> Result<Model> {
+    let (m_p, arm) = primary_inertia(&file.primary, base)?;
+    let n = m_p.nrows();
     let k = n + 1;
     let w = &file.motors.input_inertia;
     if w.len() != k {
@@ -276,6 +319,7 @@ fn validate(file: ModelFile) -> Result<Model> {
         path: PathBuf::new(),
         name: file.name,
         m_p,
+        arm,
         input_inertia: w.clone(),
         direction: d.iter().map(|&v| v as i8).collect(),
         structure,

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 const RBR: &str = env!("CARGO_BIN_EXE_rbr");
-const PAPER_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/chen-yao-3dof.toml");
+const PAPER_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/chen-yao-3dof-mp.toml");
 
 fn rbr(args: &[&str]) -> Output {
     Command::new(RBR).args(args).output().expect("run rbr")
@@ -85,6 +85,7 @@ fn design_json_has_the_documented_fields() {
     assert!(o.status.success());
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["label"], "g^2s^2-7");
+    assert_eq!(v["model"], "chen-yao-3dof-mp");
     for key in [
         "structure_matrix",
         "null_vector",

@@ -9,7 +9,7 @@ use rbr::model::{self, Model};
 use rbr::structures;
 use std::path::Path;
 
-const PAPER_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/chen-yao-3dof.toml");
+const PAPER_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/chen-yao-3dof-mp.toml");
 
 fn paper_with_k2(k2: f64) -> Design {
     let text = std::fs::read_to_string(PAPER_MODEL)
@@ -374,6 +374,7 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
                 m_p: mp.clone(),
                 input_inertia: w.clone(),
                 direction: direction.clone(),
+                arm: None,
                 structure: Some(p.clone()),
                 free: vec![],
             };
