@@ -287,7 +287,7 @@ fn malformed_and_missing_files_are_rejected() {
         &["malformed model file", "torque"],
     );
     rejected(
-        &t.replace("name = \"chen-yao-3dof\"", ""),
+        &t.replace("name = \"chen-yao-3dof-mp\"", ""),
         &["malformed model file", "name"],
     );
     let missing = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/no-such-model.toml");
