@@ -2,7 +2,7 @@
 <!-- An articulated arm: vertical waist (joint 1), horizontal shoulder and elbow (joints 2, 3).
      Links are aluminium tubes (density 2700 kg/m^3) with the motors' and gears' masses
      lumped at the joints:
-       turret:    cylinder r = 0.08 m, h = 0.12 m, 3.0 kg, shoulder 0.05 m off the waist axis;
+       turret:    cylinder r = 0.08 m, h = 0.12 m, 3.0 kg, shoulder on the waist axis;
        upper arm: tube 0.35 m, 2.4 kg, centre 0.16 m from the shoulder;
        forearm:   tube 0.30 m, 1.3 kg, centre 0.12 m from the elbow.
      Centres of mass lie in each link's x-z plane, so M_p(1,2) = M_p(1,3) = 0 at every posture. -->
@@ -20,7 +20,7 @@
   </link>
   <joint name="shoulder" type="revolute">
     <parent link="turret"/><child link="upper_arm"/>
-    <origin xyz="0.05 0 0.12"/><axis xyz="0 1 0"/>
+    <origin xyz="0 0 0.12"/><axis xyz="0 1 0"/>
     <limit lower="-2.0" upper="2.0" effort="80" velocity="3"/>
   </joint>
   <link name="upper_arm">

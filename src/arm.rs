@@ -96,17 +96,54 @@ pub struct ArmLink {
     pub inertial: RigidInertia,
 }
 
+/// A pose as written in URDF: translation (m) and roll-pitch-yaw (rad).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Pose {
+    /// m.
+    pub xyz: [f64; 3],
+    /// rad, URDF fixed-axis roll, pitch, yaw.
+    pub rpy: [f64; 3],
+}
+
+impl Pose {
+    /// As an isometry.
+    pub fn isometry(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::new(self.xyz[0], self.xyz[1], self.xyz[2]),
+            UnitQuaternion::from_euler_angles(self.rpy[0], self.rpy[1], self.rpy[2]),
+        )
+    }
+    /// From an isometry.
+    pub fn from_isometry(x: &Isometry3<f64>) -> Self {
+        let (r, p, y) = x.rotation.euler_angles();
+        let t = x.translation.vector;
+        Pose {
+            xyz: [t.x, t.y, t.z],
+            rpy: [r, p, y],
+        }
+    }
+}
+
 /// One revolute joint of the chain: joint j connects link j-1 to link j.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ArmJoint {
     /// URDF joint name.
     pub name: String,
     /// Joint frame in the parent link's frame.
-    pub origin: Isometry3<f64>,
-    /// Unit axis in the joint frame.
-    pub axis: Unit<Vector3<f64>>,
+    pub origin: Pose,
+    /// Axis in the joint frame as written (non-zero; its direction is what counts).
+    pub axis: Vector3<f64>,
+    /// URDF limits: lower, upper (rad), effort (N m), velocity (rad/s).
+    pub limit: [f64; 4],
     /// Viscous damping, N m s/rad (URDF `dynamics damping`, 0 if absent).
     pub damping: f64,
+}
+
+impl ArmJoint {
+    /// Unit axis in the joint frame.
+    pub fn unit_axis(&self) -> Unit<Vector3<f64>> {
+        Unit::new_normalize(self.axis)
+    }
 }
 
 /// The primary arm: links 0 (base) ..= n, joints 1 ..= n.
@@ -150,10 +187,11 @@ impl PrimaryArm {
         let mut axes = Vec::new();
         let mut points = Vec::new();
         for (j, joint) in self.joints.iter().enumerate() {
-            let frame = link_poses[j] * joint.origin;
-            axes.push(frame.rotation * joint.axis.into_inner());
+            let frame = link_poses[j] * joint.origin.isometry();
+            let axis = joint.unit_axis();
+            axes.push(frame.rotation * axis.into_inner());
             points.push(frame.translation.vector);
-            link_poses.push(frame * UnitQuaternion::from_axis_angle(&joint.axis, q[j]));
+            link_poses.push(frame * UnitQuaternion::from_axis_angle(&axis, q[j]));
         }
         Posed {
             link_poses,
@@ -191,13 +229,11 @@ pub fn load_urdf(path: &Path) -> Result<PrimaryArm> {
     parse_urdf(&text).map_err(|e| e.in_file(path))
 }
 
-fn pose_of(p: &urdf_rs::Pose) -> Isometry3<f64> {
-    let [x, y, z] = p.xyz.0;
-    let [r, pi, ya] = p.rpy.0;
-    Isometry3::from_parts(
-        Translation3::new(x, y, z),
-        UnitQuaternion::from_euler_angles(r, pi, ya),
-    )
+fn pose_of(p: &urdf_rs::Pose) -> Pose {
+    Pose {
+        xyz: p.xyz.0,
+        rpy: p.rpy.0,
+    }
 }
 
 /// Parse a primary-arm URDF: a single chain of revolute (or continuous) joints from the
@@ -294,7 +330,13 @@ pub fn parse_urdf(text: &str) -> Result<PrimaryArm> {
                 joints.push(ArmJoint {
                     name: j.name.clone(),
                     origin: pose_of(&j.origin),
-                    axis: Unit::new_normalize(axis),
+                    axis,
+                    limit: [
+                        j.limit.lower,
+                        j.limit.upper,
+                        j.limit.effort,
+                        j.limit.velocity,
+                    ],
                     damping: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
                 });
                 current = j.child.link.clone();

@@ -8,6 +8,10 @@
 pub mod arm;
 pub mod design;
 pub mod error;
+pub mod geartrain;
+pub mod mechanism;
 pub mod model;
+pub mod output;
 pub mod report;
 pub mod structures;
+pub mod teeth;

@@ -49,6 +49,11 @@ enum Command {
         /// Print the design as JSON instead of the report.
         #[arg(long)]
         json: bool,
+        /// Also lay out the gear train and write design.json, mechanism.urdf and
+        /// summary.txt into this directory (replaced as a whole; nothing is written if
+        /// any step fails).
+        #[arg(short, long, value_name = "DIR")]
+        output: Option<PathBuf>,
     },
 }
 
@@ -109,13 +114,34 @@ fn run(command: Command) -> Result<(), InputError> {
             }
             Ok(())
         }
-        Command::Design { model: path, json } => {
+        Command::Design {
+            model: path,
+            json,
+            output,
+        } => {
             let m = model::load(&path)?;
             let d = design::design(&m)?;
+            let written = match &output {
+                Some(dir) => Some(rbr::output::write_design(dir, &m, &d)?),
+                None => None,
+            };
             if json {
                 print_json(&d);
             } else {
                 print!("{}", report::design(&d));
+                if let Some(w) = &written {
+                    println!("\n{}", w.summary_tail);
+                }
+            }
+            if let Some(w) = written {
+                eprintln!(
+                    "wrote {}",
+                    w.files
+                        .iter()
+                        .map(|f| f.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
             }
             Ok(())
         }

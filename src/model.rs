@@ -3,6 +3,7 @@
 
 use crate::arm::{self, PrimaryArm};
 use crate::error::{InputError, Result};
+use crate::geartrain::{GearSettings, MotorRating};
 use crate::structures::{self, MAX_DOF, StructurePattern, ZeroElements};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -28,6 +29,9 @@ pub struct ModelFile {
     /// Optional design choices.
     #[serde(default)]
     pub design: DesignSection,
+    /// Gear-train layout choices (all optional).
+    #[serde(default)]
+    pub gears: GearSettings,
 }
 
 /// `[primary]`: the primary links, as M_p at the design posture or as a URDF and a
@@ -58,6 +62,15 @@ pub struct MotorsSection {
     pub input_inertia: Vec<f64>,
     /// Direction of motor k's torque on its input link, +1 or -1 along the link's axis.
     pub direction: Vec<i32>,
+    /// Largest torque of each motor, N m (default 1 N m each).
+    pub torque_max: Option<Vec<f64>>,
+    /// Preload as a fraction of the largest torque (default 0.05, at most 0.10).
+    #[serde(default = "default_preload")]
+    pub preload_fraction: f64,
+}
+
+fn default_preload() -> f64 {
+    0.05
 }
 
 /// `[design]`: choices the designer may fix; the rest is chosen by rbr.
@@ -106,6 +119,10 @@ pub struct Model {
     pub structure: Option<StructurePattern>,
     /// Free parameters fixed by the model.
     pub free: Vec<FreeChoice>,
+    /// Gear-train layout choices.
+    pub gears: GearSettings,
+    /// Torque limit and preload of each motor.
+    pub ratings: Vec<MotorRating>,
 }
 
 impl Model {
@@ -315,8 +332,36 @@ fn validate(file: ModelFile, base: &Path) -> Result<Model> {
             .field(field));
         }
     }
+    let torque_max = file
+        .motors
+        .torque_max
+        .clone()
+        .unwrap_or_else(|| vec![1.0; k]);
+    if torque_max.len() != k || torque_max.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+        return Err(InputError::new(format!(
+            "expected {k} positive torques (N m), one per motor"
+        ))
+        .field("motors.torque_max"));
+    }
+    let fraction = file.motors.preload_fraction;
+    if !(fraction > 0.0 && fraction <= 0.10) {
+        return Err(
+            InputError::new(format!("preload fraction {fraction} must be in (0, 0.10]"))
+                .field("motors.preload_fraction"),
+        );
+    }
+    check_gears(&file.gears)?;
+    let ratings = torque_max
+        .iter()
+        .map(|&t| MotorRating {
+            torque_max: t,
+            preload: fraction * t,
+        })
+        .collect();
     Ok(Model {
         path: PathBuf::new(),
+        gears: file.gears.clone(),
+        ratings,
         name: file.name,
         m_p,
         arm,
@@ -361,6 +406,54 @@ pub fn check_mass_matrix(m: &DMatrix<f64>) -> Result<()> {
     if m.clone().cholesky().is_none() || m.diagonal().iter().any(|&v| v <= 0.0) {
         return Err(InputError::new("M_p is not positive definite")
             .fix("a joint-space inertia has positive kinetic energy for every motion; check the values and their signs"));
+    }
+    Ok(())
+}
+
+/// Gear settings must be physical: positive modules, density, widths, stiffness; tooth
+/// limits ordered; tolerance in (0, 1).
+fn check_gears(g: &GearSettings) -> Result<()> {
+    let bad = |field: &str, msg: String| Err(InputError::new(msg).field(format!("gears.{field}")));
+    if g.modules.is_empty() || g.modules.iter().any(|m| !(m.is_finite() && *m > 0.0)) {
+        return bad("modules", "give one or more positive modules (m)".into());
+    }
+    for (field, v) in [
+        ("motor_module", g.motor_module),
+        ("density", g.density),
+        ("face_width_modules", g.face_width_modules),
+        ("stiffness_per_width", g.stiffness_per_width),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return bad(field, format!("{v} must be a positive number"));
+        }
+    }
+    if !(g.backlash_modules.is_finite() && g.backlash_modules > 0.0) {
+        return bad(
+            "backlash_modules",
+            "backlash must be positive: the simulation keeps it on every mesh".into(),
+        );
+    }
+    if !(g.damping_ratio.is_finite() && g.damping_ratio >= 0.0) {
+        return bad(
+            "damping_ratio",
+            format!("{} must be zero or positive", g.damping_ratio),
+        );
+    }
+    let t = &g.teeth;
+    if t.min < 6 || t.min > t.max {
+        return bad(
+            "teeth",
+            format!(
+                "tooth limits {}..{} must satisfy 6 <= min <= max",
+                t.min, t.max
+            ),
+        );
+    }
+    if !(t.tolerance > 0.0 && t.tolerance < 1.0) || t.max_stages == 0 {
+        return bad(
+            "teeth",
+            "tolerance must be in (0, 1) and max_stages at least 1".into(),
+        );
     }
     Ok(())
 }

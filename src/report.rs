@@ -485,3 +485,118 @@ pub fn admissibility_differences(dof: usize) -> Vec<Difference> {
     }
     out
 }
+
+/// The gear-train part of the summary: gears, meshes, the graph-derived structure matrix
+/// against the design, and the secondary links' inertia.
+pub fn gear_train(
+    m: &crate::mechanism::Mechanism,
+    checks: &crate::geartrain::TrainChecks,
+) -> String {
+    use crate::geartrain::GearRole;
+    let mut s = String::new();
+    let t = &m.train;
+    let q: Vec<String> = m.posture.iter().map(|v| format!("{v:.4}")).collect();
+    let _ = writeln!(
+        s,
+        "Gear train of {} (structure {}) at the design posture q = ({}) rad",
+        m.name,
+        m.structure,
+        q.join(", ")
+    );
+    let _ = writeln!(
+        s,
+        "{} gear bodies, {} meshes, {} motors\n",
+        t.gears.len(),
+        t.meshes.len(),
+        t.motors.len()
+    );
+    for motor in &t.motors {
+        let _ = writeln!(
+            s,
+            "Line {}: motor on link `{}`, direction {}, torque limit {:.3} N m, preload {:.3} N m",
+            motor.line,
+            m.arm.links[motor.stator].name,
+            if motor.direction > 0 { "+" } else { "-" },
+            motor.torque_max,
+            motor.preload
+        );
+        let _ = writeln!(
+            s,
+            "  {:<22} {:<9} {:<10} {:<28} {:>9}",
+            "gear", "role", "bearing", "teeth x module (mm)", "mass (kg)"
+        );
+        for g in t.gears.iter().filter(|g| g.line == motor.line) {
+            let role = match g.role {
+                GearRole::Rotor => "rotor",
+                GearRole::Compound => "compound",
+                GearRole::Idler => "idler",
+                GearRole::Transfer => "transfer",
+            };
+            let wheels: Vec<String> = g
+                .wheels
+                .iter()
+                .map(|w| format!("{}x{}", w.teeth, w.module * 1e3))
+                .collect();
+            let bearing = format!(
+                "{}{}",
+                m.arm.links[g.bearing].name,
+                if g.fixed { " (fixed)" } else { "" }
+            );
+            let _ = writeln!(
+                s,
+                "  {:<22} {:<9} {:<10} {:<28} {:>9.4}",
+                g.name,
+                role,
+                bearing,
+                wheels.join(" + "),
+                g.mass
+            );
+        }
+        let _ = writeln!(
+            s,
+            "  meshes (ratio = rate of the driven gear over the driving one, relative to the carrier):"
+        );
+        for mesh in t.meshes.iter().filter(|x| x.line == motor.line) {
+            let _ = writeln!(
+                s,
+                "    {:<40} carrier {:<10} ratio {:>9.5}  backlash {:>5.1} um  stiffness {:.3e} N/m",
+                mesh.name,
+                m.arm.links[mesh.carrier].name,
+                mesh.ratio,
+                mesh.backlash * 1e6,
+                mesh.stiffness
+            );
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(
+        s,
+        "Structure matrix of the gear train (from the graph: fundamental circuits and coaxial conditions):"
+    );
+    s += &matrix(&rows_of(&checks.graph_a), "  ", fixed(4));
+    let _ = writeln!(
+        s,
+        "  largest relative deviation from the designed A: {:.3}% (tooth-ratio tolerance {:.2}% per stage)",
+        checks.deviation * 100.0,
+        checks.tolerance * 100.0
+    );
+    let _ = writeln!(
+        s,
+        "  largest difference from the product of the realized tooth ratios: {:.1e}",
+        checks.graph_vs_teeth
+    );
+    let _ = writeln!(
+        s,
+        "\nJoint-space inertia of the secondary links (rotors, gears), kg m^2:"
+    );
+    s += &matrix(&rows_of(&checks.secondary), "  ", sci);
+    let _ = writeln!(s, "M_p + secondary, kg m^2:");
+    s += &matrix(&rows_of(&checks.total), "  ", sci);
+    s
+}
+
+fn rows_of(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
+}

@@ -377,6 +377,8 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
                 arm: None,
                 structure: Some(p.clone()),
                 free: vec![],
+                gears: Default::default(),
+                ratings: vec![],
             };
             tried += 1;
             let d = design::design(&m).unwrap_or_else(|e| panic!("{}: {e}", p.label));

@@ -1,0 +1,90 @@
+//! Output directories: every file of a stage written together or not at all.
+
+use crate::design::Design;
+use crate::error::{InputError, Result};
+use crate::geartrain;
+use crate::mechanism::Mechanism;
+use crate::model::Model;
+use crate::report;
+use std::path::{Path, PathBuf};
+
+/// What `write_design` wrote.
+pub struct Written {
+    /// Paths of the files.
+    pub files: Vec<PathBuf>,
+    /// The gear-train part of the summary.
+    pub summary_tail: String,
+}
+
+/// Lay out the mechanism of a design and write `design.json`, `mechanism.urdf` and
+/// `summary.txt` into `dir`. The files are written into a fresh sibling directory that then
+/// replaces `dir`, so a failure leaves no partial output. An existing `dir` is replaced
+/// only if it is empty or holds a previous rbr output (a `mechanism.urdf`).
+pub fn write_design(dir: &Path, model: &Model, design: &Design) -> Result<Written> {
+    let mech = Mechanism::from_design(model, design)?;
+    let (arm, q) = (&mech.arm, &mech.posture);
+    let checks = geartrain::check(
+        arm,
+        q,
+        &mech.train,
+        &design.a(),
+        model.gears.teeth.tolerance,
+    )
+    .map_err(|e| {
+        InputError::new(e.message)
+            .in_file(&model.path)
+            .field("gears")
+    })?;
+    let tail = report::gear_train(&mech, &checks);
+    let summary = format!("{}\n{}", report::design(design), tail);
+    let json = serde_json::to_string_pretty(design).expect("serializable") + "\n";
+    let files = [
+        ("design.json", json),
+        ("mechanism.urdf", mech.to_urdf()),
+        ("summary.txt", summary),
+    ];
+    let io = |e: std::io::Error, p: &Path| {
+        InputError::new(format!("cannot write: {e}"))
+            .in_file(p)
+            .fix("choose a directory you can write to with -o")
+    };
+    if dir.exists() {
+        let ours = dir.join("mechanism.urdf").exists()
+            || std::fs::read_dir(dir)
+                .map_err(|e| io(e, dir))?
+                .next()
+                .is_none();
+        if !ours {
+            return Err(InputError::new(
+                "exists and is not an rbr output directory (no mechanism.urdf); not replacing it",
+            )
+            .in_file(dir)
+            .field("-o")
+            .fix("give a new or empty directory"));
+        }
+    }
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let staging = dir.with_file_name(format!(".{name}.rbr-partial-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir_all(&staging).map_err(|e| io(e, &staging))?;
+    let result = (|| {
+        for (file, text) in &files {
+            std::fs::write(staging.join(file), text).map_err(|e| io(e, &staging.join(file)))?;
+        }
+        if dir.exists() {
+            std::fs::remove_dir_all(dir).map_err(|e| io(e, dir))?;
+        }
+        std::fs::rename(&staging, dir).map_err(|e| io(e, dir))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&staging);
+    }
+    result?;
+    Ok(Written {
+        files: files.iter().map(|(f, _)| dir.join(f)).collect(),
+        summary_tail: tail,
+    })
+}
