@@ -1,5 +1,5 @@
 //! Benchmarks. Targets: enumerating n = 6 in under 100 ms, the paper's design in under
-//! 1 ms (release, 2-core build machine). Baselines in the same run: enumerating n = 5, and
+//! 1 ms, design + layout + URDF of the paper's model under 50 ms (release, 2-core machine). Baselines in the same run: enumerating n = 5, and
 //! one bare solve of the inertia-match equations for the paper's pattern.
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -36,9 +36,24 @@ fn design(c: &mut Criterion) {
     });
 }
 
+fn design_layout_emit(c: &mut Criterion) {
+    let model = rbr::model::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/chen-yao-3dof.toml"
+    )))
+    .expect("shipped model");
+    c.bench_function("design + gear train + URDF, chen-yao-3dof", |b| {
+        b.iter(|| {
+            let d = rbr::design::design(&model).expect("design");
+            let m = rbr::mechanism::Mechanism::from_design(&model, &d).expect("layout");
+            black_box(m.to_urdf()).len()
+        })
+    });
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(4));
-    targets = enumeration, design
+    targets = enumeration, design, design_layout_emit
 }
 criterion_main!(benches);

@@ -1,0 +1,526 @@
+//! From design to hardware: tooth numbers, the gear-train layout (paper step 6), the
+//! structure matrix recomputed from the gear-train graph, the secondary links' inertia,
+//! and the mechanism URDF (round trip, standard parsers, bad input).
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use rbr::geartrain::{self, GearRole, WheelKind};
+use rbr::mechanism::{self, Mechanism};
+use rbr::teeth::{self, ToothLimits};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const MODELS: [&str; 3] = ["chen-yao-3dof", "planar-2dof", "articulated-3dof"];
+
+fn model(name: &str) -> rbr::model::Model {
+    rbr::model::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(format!("{name}.toml")),
+    )
+    .unwrap()
+}
+
+fn mechanism_of(name: &str) -> (rbr::model::Model, rbr::design::Design, Mechanism) {
+    let m = model(name);
+    let d = rbr::design::design(&m).unwrap();
+    let mech = Mechanism::from_design(&m, &d).unwrap();
+    (m, d, mech)
+}
+
+#[test]
+fn tooth_numbers_meet_ratios_within_limits() {
+    let limits = ToothLimits::default();
+    for target in [
+        1.0, 1.2857, 1.7284, 2.2222, 3.7, 6.364, 7.6174, 10.9994, 12.6293, 40.0, 0.31, 0.08,
+    ] {
+        let t = teeth::realize(target, &limits).unwrap();
+        assert!(t.error(target) <= limits.tolerance, "{target}: {:?}", t);
+        for s in &t.stages {
+            assert!(
+                (12..=150).contains(&s.driver) && (12..=150).contains(&s.driven),
+                "{target}: {s:?}"
+            );
+        }
+        // Fewer stages first: a single stage whenever one exists.
+        let single = teeth::single_stages(target, &limits, 1);
+        assert_eq!(t.stages.len() == 1, !single.is_empty(), "{target}");
+    }
+    // 12.63 > 150/12: two stages (Fig. 4's idler 14 makes a two-stage reduction too).
+    assert_eq!(teeth::realize(12.6293, &limits).unwrap().stages.len(), 2);
+    // Hunting teeth preferred: 2 = 2/1 has only common factors... unless none is close.
+    let t = teeth::realize(1.2857, &limits).unwrap();
+    assert!(t.stages[0].hunting(), "{t:?}");
+    // Unreachable: the error names the best achievable train.
+    let tight = ToothLimits {
+        max_stages: 1,
+        ..limits
+    };
+    let e = teeth::realize(0.01, &tight).unwrap_err();
+    assert!(
+        (e.best.ratio() - 12.0 / 150.0).abs() < 1e-12,
+        "{:?}",
+        e.best
+    );
+}
+
+#[test]
+fn gear_train_realizes_the_designed_structure_matrix() {
+    for name in MODELS {
+        let (m, d, mech) = mechanism_of(name);
+        let (arm, q) = (&mech.arm, &mech.posture);
+        let graph = geartrain::structure_matrix(arm, q, &mech.train).unwrap();
+        let teeth_a = geartrain::realized_structure_matrix(arm.dof(), &mech.train);
+        assert!(
+            (&graph - &teeth_a).amax() < 1e-12 * teeth_a.amax(),
+            "{name}: graph analysis = product of tooth ratios"
+        );
+        let designed = d.a();
+        for (g, w) in graph.iter().zip(designed.iter()) {
+            if *w == 0.0 {
+                assert!(g.abs() < 1e-12, "{name}: structural zero kept");
+            } else {
+                assert!(
+                    (g - w).abs() / w.abs() <= m.gears.teeth.tolerance,
+                    "{name}: {g} vs designed {w}"
+                );
+            }
+        }
+        // Realized A is still backlash-free: null-vector signs = motor directions.
+        let v = rbr::design::null_vector(&graph, &d.direction);
+        let signs: Vec<i8> = v.iter().map(|x| x.signum() as i8).collect();
+        assert_eq!(signs, d.direction, "{name}");
+    }
+}
+
+#[test]
+fn layout_geometry_teeth_and_centre_distances() {
+    for name in MODELS {
+        let (m, _, mech) = mechanism_of(name);
+        let posed = mech.arm.pose(&mech.posture);
+        let world = |g: usize| {
+            posed.link_poses[mech.train.gears[g].bearing] * mech.train.gears[g].origin.isometry()
+        };
+        for g in &mech.train.gears {
+            for w in &g.wheels {
+                assert!(
+                    (m.gears.teeth.min..=m.gears.teeth.max).contains(&w.teeth),
+                    "{name}: {} has {} teeth",
+                    g.name,
+                    w.teeth
+                );
+                assert!(m.gears.modules.contains(&w.module) || w.module == m.gears.motor_module);
+            }
+            assert!(g.mass > 0.0 && g.inertia.iter().all(|&i| i > 0.0));
+        }
+        for mesh in &mech.train.meshes {
+            let (xa, xb) = (world(mesh.a.0), world(mesh.b.0));
+            let (wa, wb) = (
+                mech.train.gears[mesh.a.0].wheels[mesh.a.1],
+                mech.train.gears[mesh.b.0].wheels[mesh.b.1],
+            );
+            let (ua, ub) = (xa.rotation * Vector3::z(), xb.rotation * Vector3::z());
+            // |ratio| = N_a / N_b
+            assert!(
+                (mesh.ratio.abs() - f64::from(wa.teeth) / f64::from(wb.teeth)).abs() < 1e-12,
+                "{}",
+                mesh.name
+            );
+            if wa.kind == WheelKind::Spur {
+                assert!(
+                    ua.cross(&ub).norm() < 1e-9,
+                    "{}: spur axes parallel",
+                    mesh.name
+                );
+                let d = xb.translation.vector - xa.translation.vector;
+                let perp = (d - ua * ua.dot(&d)).norm();
+                assert!(
+                    (perp - (wa.pitch_radius() + wb.pitch_radius())).abs() < 1e-9,
+                    "{}: centre distance {perp}",
+                    mesh.name
+                );
+                // Both wheels in one plane.
+                let plane_a = ua.dot(&xa.translation.vector) + wa.axial_offset;
+                let plane_b = ua.dot(&xb.translation.vector) + ub.dot(&ua) * wb.axial_offset;
+                assert!(
+                    (plane_a - plane_b).abs() < 1e-9,
+                    "{}: wheels in one plane",
+                    mesh.name
+                );
+            } else {
+                assert!(
+                    ua.dot(&ub).abs() < 1e-12,
+                    "{}: bevel axes at right angles",
+                    mesh.name
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn paper_structure_has_the_topology_of_eq3() {
+    let (_, d, mech) = mechanism_of("chen-yao-3dof");
+    assert_eq!(d.label, "g^2s^2-7");
+    let t = &mech.train;
+    let transfer_joints = |line: usize| -> Vec<(String, usize, bool)> {
+        t.gears
+            .iter()
+            .filter(|g| g.line == line && g.role == GearRole::Transfer)
+            .map(|g| (g.name.clone(), g.bearing, g.fixed))
+            .collect()
+    };
+    // Line 1 (gears 6, 7, 3' of Fig. 1): joint axes 1, 2, 3; last gear fixed to link 3.
+    let l1 = transfer_joints(1);
+    assert_eq!(
+        l1.iter().map(|g| g.0.as_str()).collect::<Vec<_>>(),
+        vec!["line1_j1", "line1_j2", "line1_j3"]
+    );
+    assert_eq!((l1[2].1, l1[2].2), (3, true));
+    // Line 1's joint-1-to-2 stage is a bevel pair (axes a, b intersect), 2-to-3 spur with idlers (gear 11).
+    let kinds: Vec<(String, WheelKind)> = t
+        .meshes
+        .iter()
+        .filter(|m| m.line == 1)
+        .map(|m| (m.name.clone(), t.gears[m.a.0].wheels[m.a.1].kind))
+        .collect();
+    assert!(
+        kinds
+            .iter()
+            .any(|(n, k)| n == "line1_j1__line1_j2" && *k == WheelKind::Bevel),
+        "{kinds:?}"
+    );
+    assert!(
+        t.gears
+            .iter()
+            .any(|g| g.line == 1 && g.role == GearRole::Idler && g.bearing == 2),
+        "idler on link 2"
+    );
+    // Line 2 (gear 1 of link 1): joint 1 only, fixed to link 1. Lines 3, 4 start at joint 2.
+    assert_eq!(transfer_joints(2), vec![("line2_j1".to_string(), 1, true)]);
+    assert_eq!(
+        t.motors.iter().map(|m| m.stator).collect::<Vec<_>>(),
+        vec![0, 0, 1, 1],
+        "g, g, s, s"
+    );
+    assert_eq!(transfer_joints(4), vec![("line4_j2".to_string(), 2, true)]);
+    // Same products of ratios per element as Eq. (3): A(j,k) is the product of the
+    // stage ratios from motor k to joint j.
+    let a = geartrain::realized_structure_matrix(3, t);
+    let line_product = |line: usize, upto: &str| -> f64 {
+        let mut v = 1.0;
+        for m in t.meshes.iter().filter(|m| m.line == line) {
+            v /= m.ratio;
+            if t.gears[m.b.0].name == upto {
+                return v;
+            }
+        }
+        panic!("no gear {upto}")
+    };
+    assert_eq!(a[(0, 0)], line_product(1, "line1_j1"));
+    assert_eq!(a[(1, 0)], line_product(1, "line1_j2"));
+    assert_eq!(a[(2, 0)], line_product(1, "line1_j3"));
+    assert_eq!(a[(2, 2)], line_product(3, "line3_j3"));
+}
+
+#[test]
+fn rotor_spin_alone_reflects_a_w_a_transposed() {
+    // With every gear massless except the rotors' axial inertia w, the secondary inertia
+    // is A W A^T (the stators of the paper's arm never turn about the rotor axes).
+    let (m, _, mut mech) = mechanism_of("chen-yao-3dof");
+    for g in &mut mech.train.gears {
+        g.mass = 0.0;
+        g.inertia = if g.role == GearRole::Rotor {
+            [0.0, 0.0, m.input_inertia[g.line - 1]]
+        } else {
+            [0.0; 3]
+        };
+    }
+    let sec = geartrain::secondary_inertia(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let a = geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let w = DMatrix::from_diagonal(&DVector::from_column_slice(&m.input_inertia));
+    let expect = &a * w * a.transpose();
+    assert!(
+        (&sec - &expect).amax() < 1e-12 * expect.amax(),
+        "{sec} vs {expect}"
+    );
+    // and that is M_p to the tooth-ratio accuracy (the inertia match).
+    assert!((&sec - &m.m_p).amax() < 0.02 * m.m_p.amax());
+}
+
+#[test]
+fn secondary_inertia_equals_kinetic_energy_by_finite_differences() {
+    // 1/2 qdot^T M_sec qdot = sum over gears of 1/2 m v^2 + 1/2 w^T I w, with each gear's
+    // world pose differentiated numerically along a joint-space path.
+    let (_, _, mech) = mechanism_of("articulated-3dof");
+    let (arm, q0) = (&mech.arm, &mech.posture);
+    let rates = geartrain::gear_rates(arm, q0, &mech.train).unwrap();
+    let qdot = [0.7, -0.4, 1.1];
+    let h = 1e-6;
+    let pose_at = |s: f64, g: usize| {
+        let q: Vec<f64> = q0.iter().zip(qdot).map(|(a, b)| a + s * b).collect();
+        let spin: f64 = (0..3).map(|j| rates[(g, j)] * qdot[j]).sum::<f64>() * s;
+        let gear = &mech.train.gears[g];
+        arm.pose(&q).link_poses[gear.bearing]
+            * gear.origin.isometry()
+            * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), spin)
+    };
+    let mut energy = 0.0;
+    for (g, gear) in mech.train.gears.iter().enumerate() {
+        let (p0, p1) = (pose_at(-h, g), pose_at(h, g));
+        let v = (p1.translation.vector - p0.translation.vector) / (2.0 * h);
+        let dr = p1.rotation * p0.rotation.inverse();
+        let w_world = dr.scaled_axis() / (2.0 * h);
+        let r = pose_at(0.0, g).rotation.to_rotation_matrix();
+        let i_world = r.matrix() * gear.rigid_inertia().inertia * r.matrix().transpose();
+        energy +=
+            0.5 * gear.mass * v.norm_squared() + 0.5 * (w_world.transpose() * i_world * w_world)[0];
+    }
+    let m = geartrain::secondary_inertia(arm, q0, &mech.train).unwrap();
+    let qd = DVector::from_column_slice(&qdot);
+    let e_m = 0.5 * (qd.transpose() * m * &qd)[0];
+    assert!((energy - e_m).abs() < 1e-6 * e_m, "{energy} vs {e_m}");
+}
+
+#[test]
+fn mechanism_urdf_round_trips_exactly() {
+    for name in MODELS {
+        let (_, _, mech) = mechanism_of(name);
+        let text = mech.to_urdf();
+        let back = mechanism::parse(&text).unwrap();
+        assert_eq!(
+            back, mech,
+            "{name}: reading the file back gives the identical mechanism"
+        );
+        assert_eq!(back.to_urdf(), text, "{name}: and the identical file");
+        // urdf-rs (a standard parser, which skips the rbr: elements) reads every link and joint.
+        let robot = urdf_rs::read_from_string(&text).unwrap();
+        assert_eq!(
+            robot.links.len(),
+            mech.arm.links.len() + mech.train.gears.len()
+        );
+        assert_eq!(
+            robot.joints.len(),
+            mech.arm.joints.len() + mech.train.gears.len()
+        );
+    }
+}
+
+#[test]
+fn standard_python_urdf_parser_reads_the_mechanism() {
+    // yourdfpy (PyPI), installed by .ci/run; RBR_PYTHON names its interpreter.
+    let Some(python) = std::env::var_os("RBR_PYTHON") else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must set RBR_PYTHON (see .ci/run)"
+        );
+        eprintln!("RBR_PYTHON not set: skipping the yourdfpy check (run .ci/run for it)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    for name in MODELS {
+        let (_, _, mech) = mechanism_of(name);
+        let path = dir.path().join(format!("{name}.urdf"));
+        std::fs::write(&path, mech.to_urdf()).unwrap();
+        let script = "import sys, yourdfpy\n\
+u = yourdfpy.URDF.load(sys.argv[1], build_scene_graph=True, load_meshes=False)\n\
+print(len(u.robot.links), len(u.robot.joints), len(u.actuated_joints))\n";
+        let out = Command::new(&python)
+            .arg("-c")
+            .arg(script)
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let counts: Vec<usize> = String::from_utf8_lossy(&out.stdout)
+            .split_whitespace()
+            .map(|v| v.parse().unwrap())
+            .collect();
+        let movable = mech.arm.joints.len() + mech.train.gears.iter().filter(|g| !g.fixed).count();
+        assert_eq!(
+            counts,
+            vec![
+                mech.arm.links.len() + mech.train.gears.len(),
+                mech.arm.joints.len() + mech.train.gears.len(),
+                movable
+            ],
+            "{name}"
+        );
+    }
+}
+
+fn rbr(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_rbr"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn design_output_directory_is_complete_and_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let model_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/chen-yao-3dof.toml");
+    for out in [&a, &b] {
+        let o = rbr(&[
+            "design",
+            model_path.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    for f in ["design.json", "mechanism.urdf", "summary.txt"] {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert_eq!(x, y, "{f} is deterministic");
+    }
+    let mech = mechanism::load(&a.join("mechanism.urdf")).unwrap();
+    let graph = geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("design.json")).unwrap()).unwrap();
+    let designed = rbr::design::from_rows(
+        &serde_json::from_value::<Vec<Vec<f64>>>(json["structure_matrix"].clone()).unwrap(),
+    );
+    assert!((&graph - &designed).abs().max() <= 0.005 * designed.amax());
+    let summary = std::fs::read_to_string(a.join("summary.txt")).unwrap();
+    assert!(
+        summary.contains("Structure matrix of the gear train") && summary.contains("line1_rotor")
+    );
+    // Re-running into an rbr output directory replaces it.
+    assert!(
+        rbr(&[
+            "design",
+            model_path.to_str().unwrap(),
+            "-o",
+            a.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
+}
+
+fn partial_dirs(parent: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(parent)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .contains("rbr-partial")
+        })
+        .collect()
+}
+
+#[test]
+fn failed_output_leaves_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // A model with M_p only cannot be laid out.
+    let mp = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/chen-yao-3dof-mp.toml");
+    let o = rbr(&["design", mp.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("chen-yao-3dof-mp.toml") && err.contains("primary") && err.contains("urdf"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    // A ratio the tooth limits cannot meet: error names the ratio; no directory.
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("models/chen-yao-3dof.toml"),
+    )
+    .unwrap()
+    .replace("../arms/", &format!("{}/arms/", env!("CARGO_MANIFEST_DIR")))
+        + "\n[gears]\nteeth = { min = 12, max = 40, max_stages = 1 }\n";
+    let model_path = dir.path().join("tight.toml");
+    std::fs::write(&model_path, text).unwrap();
+    let o = rbr(&[
+        "design",
+        model_path.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("tight.toml")
+            && err.contains("gears")
+            && err.contains("ratio")
+            && err.contains("best"),
+        "{err}"
+    );
+    assert!(!out.exists() && partial_dirs(dir.path()).is_empty());
+    // An existing directory that is not an rbr output is not touched.
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let good = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/chen-yao-3dof.toml");
+    let o = rbr(&[
+        "design",
+        good.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+}
+
+fn mechanism_error(edit: impl Fn(String) -> String) -> String {
+    let (_, _, mech) = mechanism_of("planar-2dof");
+    let text = edit(mech.to_urdf());
+    mechanism::parse(&text).unwrap_err().to_string()
+}
+
+#[test]
+fn bad_mechanism_files_are_rejected_with_the_element_named() {
+    let e =
+        mechanism_error(|t| t.replacen("gear_b=\"line1_stage1\"", "gear_b=\"no_such_gear\"", 1));
+    assert!(
+        e.contains("<rbr:mesh line1_rotor__line1_stage1>") && e.contains("no_such_gear"),
+        "{e}"
+    );
+    let e = mechanism_error(|t| {
+        t.replacen(
+            "name=\"line1_rotor_joint\" type=\"continuous\"",
+            "name=\"line1_rotor_joint\" type=\"fixed\"",
+            1,
+        )
+    });
+    assert!(
+        e.contains("<rbr:motor motor1>") && e.contains("fixed"),
+        "{e}"
+    );
+    let e = mechanism_error(|t| {
+        let i = t.find("stiffness=\"").unwrap() + "stiffness=\"".len();
+        let j = i + t[i..].find('"').unwrap();
+        format!("{}-5{}", &t[..i], &t[j..])
+    });
+    assert!(e.contains("stiffness") && e.contains("positive"), "{e}");
+    let e = mechanism_error(|t| t.replacen("carrier=\"base\"", "carrier=\"nowhere\"", 1));
+    assert!(e.contains("carrier `nowhere`"), "{e}");
+    assert!(mechanism_error(|t| t.replace("<robot", "<robot><")).contains("not XML"));
+}
+
+#[test]
+fn layout_rejects_skew_axes() {
+    // Joint 2's axis moved 50 mm off joint 1's: neither parallel nor intersecting.
+    let (m, d, _) = mechanism_of("articulated-3dof");
+    let (mut arm, q) = m.arm.clone().unwrap();
+    arm.joints[1].origin.xyz[0] = 0.05;
+    let e = geartrain::layout(&d, &arm, &q, &m.gears, &m.ratings).unwrap_err();
+    assert!(
+        e.message.contains("joints 1 and 2")
+            && e.message.contains("neither parallel nor intersecting"),
+        "{}",
+        e.message
+    );
+}
