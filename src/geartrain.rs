@@ -114,6 +114,15 @@ pub struct Wheel {
 }
 
 impl Wheel {
+    /// A spur wheel.
+    pub fn spur(teeth: u32, module: f64, axial_offset: f64) -> Self {
+        Wheel {
+            teeth,
+            module,
+            kind: WheelKind::Spur,
+            axial_offset,
+        }
+    }
     /// Pitch radius, m.
     pub fn pitch_radius(&self) -> f64 {
         self.module * f64::from(self.teeth) / 2.0
@@ -287,7 +296,36 @@ struct Builder<'a> {
     meshes: Vec<GearMesh>,
 }
 
+/// Gears placed one after another on a straight line of centres (parallel axes).
+struct Chain {
+    /// Centre of the last gear placed, world, m.
+    centre: Vector3<f64>,
+    /// Direction of the line of centres (unit, perpendicular to the axes).
+    dir: Vector3<f64>,
+    /// Orientation of the next gear's frame (z along its axis).
+    rot: UnitQuaternion<f64>,
+    /// Pitch radius of the wheel the next gear meshes with, m.
+    radius: f64,
+}
+
 impl Builder<'_> {
+    /// Place the next gear of a chain: its first wheel meshes with the chain's last wheel.
+    fn next_gear(
+        &mut self,
+        chain: &mut Chain,
+        line: usize,
+        role: GearRole,
+        name: String,
+        bearing: usize,
+        wheels: Vec<Wheel>,
+    ) -> usize {
+        let r = wheels[0].pitch_radius();
+        chain.centre += chain.dir * (chain.radius + r);
+        chain.radius = r;
+        let world = Isometry3::from_parts(Translation3::from(chain.centre), chain.rot);
+        self.add_gear(line, role, name, bearing, world, wheels)
+    }
+
     fn add_gear(
         &mut self,
         line: usize,
@@ -484,77 +522,52 @@ fn motor_stages(
     let idler = parity_sign != sign;
     // Work outwards from the transfer gear: its wheel is the last stage's driven gear.
     let last = stages[stages.len() - 1];
-    let t_wheel = Wheel {
-        teeth: last.driven,
-        module: m,
-        kind: WheelKind::Spur,
-        axial_offset: 0.0,
-    };
+    let t_wheel = Wheel::spur(last.driven, m, 0.0);
     b.gears[transfer].0.wheels.push(t_wheel);
     let mut towards = (transfer, b.gears[transfer].0.wheels.len() - 1);
-    let mut centre = t_world.translation.vector;
-    let rot = t_world.rotation;
-    let mut radius_next = t_wheel.pitch_radius();
+    let mut chain = Chain {
+        centre: t_world.translation.vector,
+        dir,
+        rot: t_world.rotation,
+        radius: t_wheel.pitch_radius(),
+    };
     if idler {
         let teeth = last.driver.max(b.s.teeth.min).max(20).min(b.s.teeth.max);
-        let w = Wheel {
-            teeth,
-            module: m,
-            kind: WheelKind::Spur,
-            axial_offset: 0.0,
-        };
-        centre += dir * (radius_next + w.pitch_radius());
-        let id = b.add_gear(
+        let id = b.next_gear(
+            &mut chain,
             line,
             GearRole::Idler,
             format!("line{line}_motor_idler"),
             first,
-            Isometry3::from_parts(Translation3::from(centre), rot),
-            vec![w],
+            vec![Wheel::spur(teeth, m, 0.0)],
         );
         // The idler drives the transfer gear (gear a drives b in the stage direction).
         pending_mesh(b, line, (id, 0), towards, first);
         towards = (id, 0);
-        radius_next = w.pitch_radius();
     }
     for (i, st) in stages.iter().enumerate().rev() {
-        let driver = Wheel {
-            teeth: st.driver,
-            module: m,
-            kind: WheelKind::Spur,
-            axial_offset: 0.0,
-        };
-        centre += dir * (radius_next + driver.pitch_radius());
         let is_rotor = i == 0;
-        let mut wheels = vec![driver];
+        let mut wheels = vec![Wheel::spur(st.driver, m, 0.0)];
         if !is_rotor {
-            let prev = stages[i - 1];
-            wheels.push(Wheel {
-                teeth: prev.driven,
-                module: m,
-                kind: WheelKind::Spur,
-                axial_offset: -b.s.face_width_modules * m * 1.5,
-            });
+            wheels.push(Wheel::spur(
+                stages[i - 1].driven,
+                m,
+                -b.s.face_width_modules * m * 1.5,
+            ));
         }
         let (role, name) = if is_rotor {
             (GearRole::Rotor, format!("line{line}_rotor"))
         } else {
             (GearRole::Compound, format!("line{line}_stage{i}"))
         };
-        let id = b.add_gear(
-            line,
-            role,
-            name,
-            first,
-            Isometry3::from_parts(Translation3::from(centre), rot),
-            wheels,
-        );
+        let id = b.next_gear(&mut chain, line, role, name, first, wheels);
         pending_mesh(b, line, (id, 0), towards, first);
         towards = (id, if is_rotor { 0 } else { 1 });
         if !is_rotor {
             // The next (outer) driver meshes with this body's large wheel, in its plane.
-            radius_next = b.gears[id].0.wheels[1].pitch_radius();
-            centre += z * b.gears[id].0.wheels[1].axial_offset;
+            let large = b.gears[id].0.wheels[1];
+            chain.radius = large.pitch_radius();
+            chain.centre += z * large.axial_offset;
         }
     }
     // Meshes were added from the transfer gear outwards; put them in drive order.
@@ -613,46 +626,36 @@ fn joint_stage(
         let e = d_vec / d;
         let off = axial_offset(k) + b.s.face_width_modules * module * 2.0;
         let from_world = b.gears[from].1;
-        let wa = Wheel {
-            teeth: stage.driver,
-            module,
-            kind: WheelKind::Spur,
-            axial_offset: off,
-        };
+        let wa = Wheel::spur(stage.driver, module, off);
         b.gears[from].0.wheels.push(wa);
         let mut prev = (from, b.gears[from].0.wheels.len() - 1);
-        let mut centre = from_world.translation.vector + za * off;
-        let mut r_prev = wa.pitch_radius();
-        let rot_a = frame_for_axis(&za);
+        let mut chain = Chain {
+            centre: from_world.translation.vector + za * off,
+            dir: e,
+            rot: frame_for_axis(&za),
+            radius: wa.pitch_radius(),
+        };
         for (i, &teeth) in idlers.iter().enumerate() {
-            let w = Wheel {
-                teeth,
-                module,
-                kind: WheelKind::Spur,
-                axial_offset: 0.0,
-            };
-            centre += e * (r_prev + w.pitch_radius());
-            let id = b.add_gear(
+            let id = b.next_gear(
+                &mut chain,
                 line,
                 GearRole::Idler,
                 format!("line{line}_j{}_idler{}", j + 1, i + 1),
                 carrier,
-                Isometry3::from_parts(Translation3::from(centre), rot_a),
-                vec![w],
+                vec![Wheel::spur(teeth, module, 0.0)],
             );
             pending_mesh(b, line, prev, (id, 0), carrier);
             prev = (id, 0);
-            r_prev = w.pitch_radius();
         }
-        let wb = Wheel {
-            teeth: stage.driven,
-            module,
-            kind: WheelKind::Spur,
-            axial_offset: 0.0,
-        };
-        centre += e * (r_prev + wb.pitch_radius());
-        let world = Isometry3::from_parts(Translation3::from(centre), frame_for_axis(&zb));
-        let id = b.add_gear(line, GearRole::Transfer, name, j + 1, world, vec![wb]);
+        chain.rot = frame_for_axis(&zb);
+        let id = b.next_gear(
+            &mut chain,
+            line,
+            GearRole::Transfer,
+            name,
+            j + 1,
+            vec![Wheel::spur(stage.driven, module, 0.0)],
+        );
         let na = f64::from(b.gears[prev.0].0.wheels[prev.1].teeth);
         let sign = if same { -1.0 } else { 1.0 };
         b.add_mesh(
@@ -867,11 +870,14 @@ pub fn structure_matrix(
     q: &[f64],
     train: &GearTrain,
 ) -> Result<DMatrix<f64>, LayoutError> {
-    let c = gear_rates(primary, q, train)?;
-    let n = primary.dof();
-    Ok(DMatrix::from_fn(n, train.motors.len(), |j, k| {
+    Ok(rotor_rates(&gear_rates(primary, q, train)?, train))
+}
+
+/// The rotors' rows of the gear rates: the structure matrix.
+fn rotor_rates(c: &DMatrix<f64>, train: &GearTrain) -> DMatrix<f64> {
+    DMatrix::from_fn(c.ncols(), train.motors.len(), |j, k| {
         c[(train.motors[k].rotor, j)]
-    }))
+    })
 }
 
 /// Joint-space inertia of all secondary links (rotors and gears) at posture q, kg m^2:
@@ -882,7 +888,20 @@ pub fn secondary_inertia(
     q: &[f64],
     train: &GearTrain,
 ) -> Result<DMatrix<f64>, LayoutError> {
-    let c = gear_rates(primary, q, train)?;
+    Ok(inertia_from_rates(
+        primary,
+        q,
+        train,
+        &gear_rates(primary, q, train)?,
+    ))
+}
+
+fn inertia_from_rates(
+    primary: &PrimaryArm,
+    q: &[f64],
+    train: &GearTrain,
+    c: &DMatrix<f64>,
+) -> DMatrix<f64> {
     let n = primary.dof();
     let posed = primary.pose(q);
     let mut m = DMatrix::zeros(n, n);
@@ -901,7 +920,7 @@ pub fn secondary_inertia(
         let s = DMatrix::from_fn(6, 6, |a, b| spatial[(a, b)]);
         m += jac.transpose() * s * &jac;
     }
-    Ok(m)
+    m
 }
 
 /// The structure matrix the realized teeth give, line by line from the stage ratios
@@ -949,7 +968,8 @@ pub fn check(
     designed: &DMatrix<f64>,
     tolerance: f64,
 ) -> Result<TrainChecks, LayoutError> {
-    let graph_a = structure_matrix(primary, q, train)?;
+    let rates = gear_rates(primary, q, train)?;
+    let graph_a = rotor_rates(&rates, train);
     let teeth_a = realized_structure_matrix(primary.dof(), train);
     let mut deviation = 0.0f64;
     for (g, d) in graph_a.iter().zip(designed.iter()) {
@@ -959,7 +979,7 @@ pub fn check(
             deviation = deviation.max(g.abs());
         }
     }
-    let secondary = secondary_inertia(primary, q, train)?;
+    let secondary = inertia_from_rates(primary, q, train, &rates);
     let total = primary.mass_matrix(q) + &secondary;
     Ok(TrainChecks {
         graph_vs_teeth: (&graph_a - &teeth_a).amax(),

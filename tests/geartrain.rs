@@ -505,6 +505,10 @@ fn bad_mechanism_files_are_rejected_with_the_element_named() {
         format!("{}-5{}", &t[..i], &t[j..])
     });
     assert!(e.contains("stiffness") && e.contains("positive"), "{e}");
+    let e = mechanism_error(|t| t.replacen("rotor=\"line2_rotor\"", "rotor=\"spinner\"", 1));
+    assert!(e.contains("<rbr:motor motor2>") && e.contains("rotor `spinner` is not a gear link"), "{e}");
+    let e = mechanism_error(|t| t.replacen("stator=\"base\"", "stator=\"hull\"", 1));
+    assert!(e.contains("stator `hull` is not a primary link"), "{e}");
     let e = mechanism_error(|t| t.replacen("carrier=\"base\"", "carrier=\"nowhere\"", 1));
     assert!(e.contains("carrier `nowhere`"), "{e}");
     assert!(mechanism_error(|t| t.replace("<robot", "<robot><")).contains("not XML"));
