@@ -506,7 +506,10 @@ fn bad_mechanism_files_are_rejected_with_the_element_named() {
     });
     assert!(e.contains("stiffness") && e.contains("positive"), "{e}");
     let e = mechanism_error(|t| t.replacen("rotor=\"line2_rotor\"", "rotor=\"spinner\"", 1));
-    assert!(e.contains("<rbr:motor motor2>") && e.contains("rotor `spinner` is not a gear link"), "{e}");
+    assert!(
+        e.contains("<rbr:motor motor2>") && e.contains("rotor `spinner` is not a gear link"),
+        "{e}"
+    );
     let e = mechanism_error(|t| t.replacen("stator=\"base\"", "stator=\"hull\"", 1));
     assert!(e.contains("stator `hull` is not a primary link"), "{e}");
     let e = mechanism_error(|t| t.replacen("carrier=\"base\"", "carrier=\"nowhere\"", 1));
