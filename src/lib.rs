@@ -7,6 +7,7 @@
 
 pub mod arm;
 pub mod design;
+pub mod drive;
 pub mod error;
 pub mod geartrain;
 pub mod mechanism;
