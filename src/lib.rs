@@ -14,5 +14,6 @@ pub mod mechanism;
 pub mod model;
 pub mod output;
 pub mod report;
+pub mod simulation;
 pub mod structures;
 pub mod teeth;

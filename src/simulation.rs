@@ -1,0 +1,265 @@
+//! The mechanism in rapier (rapier3d-f64): one reduced-coordinate multibody with every
+//! primary link and every gear as a link, revolute joints with the URDF's damping (zero by
+//! default, not rapier's 0.1), the base fixed. Forces between bodies (meshes, motors) are
+//! applied as world torques on the bodies each step.
+//!
+//! Generalized coordinates: the primary joints' angles (rad), then every free gear's angle
+//! relative to its bearing link about its own axis (the gear frame's z).
+
+use crate::geartrain::GearTrain;
+use crate::mechanism::Mechanism;
+use nalgebra::{DVector, Isometry3, Vector3};
+use rapier3d_f64::prelude::*;
+
+/// A rapier world holding a mechanism.
+pub struct World {
+    /// The rapier world.
+    pub physics: PhysicsWorld,
+    /// Primary links (0 = base, fixed).
+    pub links: Vec<RigidBodyHandle>,
+    /// Gear bodies, in the gear train's order.
+    pub gears: Vec<RigidBodyHandle>,
+    /// Multibody link id (within the one multibody) of each primary link and gear.
+    link_ids: Vec<usize>,
+    gear_ids: Vec<usize>,
+    multibody: MultibodyIndex,
+}
+
+fn vec3(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+fn pose(x: &Isometry3<f64>) -> rapier3d_f64::math::Pose {
+    let q = x.rotation.quaternion();
+    rapier3d_f64::math::Pose::from_parts(
+        vec3(&x.translation.vector),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+    )
+}
+
+/// A revolute joint about `axis` of the frame `frame1` in body 1, `frame2` in body 2.
+fn revolute(frame1: &Isometry3<f64>, frame2: &Isometry3<f64>, axis: &Vector3<f64>) -> GenericJoint {
+    let to_axis =
+        nalgebra::UnitQuaternion::rotation_between(&Vector3::x(), axis).unwrap_or_else(|| {
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+        });
+    let f1 = frame1 * nalgebra::Isometry3::from_parts(nalgebra::Translation3::identity(), to_axis);
+    let f2 = frame2 * nalgebra::Isometry3::from_parts(nalgebra::Translation3::identity(), to_axis);
+    GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+        .local_frame1(pose(&f1))
+        .local_frame2(pose(&f2))
+        .build()
+}
+
+fn fixed_joint(frame1: &Isometry3<f64>) -> GenericJoint {
+    GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
+        .local_frame1(pose(frame1))
+        .local_frame2(pose(&Isometry3::identity()))
+        .build()
+}
+
+fn mass_properties(m: f64, com: &Vector3<f64>, inertia: &nalgebra::Matrix3<f64>) -> MassProperties {
+    let i = inertia;
+    let mat = Matrix::from_cols(
+        Vector::new(i[(0, 0)], i[(1, 0)], i[(2, 0)]),
+        Vector::new(i[(0, 1)], i[(1, 1)], i[(2, 1)]),
+        Vector::new(i[(0, 2)], i[(1, 2)], i[(2, 2)]),
+    );
+    MassProperties::with_inertia_matrix(vec3(com), m, mat)
+}
+
+impl World {
+    /// Build the world at posture q (rad), gears at their laid-out angles; gravity
+    /// (m/s^2, world) as given; time step dt (s) with `substeps` solver substeps.
+    pub fn new(
+        mech: &Mechanism,
+        q: &[f64],
+        gravity: Vector3<f64>,
+        dt: f64,
+        substeps: usize,
+    ) -> World {
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = vec3(&gravity);
+        physics.integration_parameters.dt = dt;
+        physics.integration_parameters.num_solver_iterations = substeps;
+        let posed = mech.arm.pose(q);
+        let mut links = Vec::new();
+        for (i, link) in mech.arm.links.iter().enumerate() {
+            let builder = if i == 0 {
+                RigidBodyBuilder::fixed()
+            } else {
+                RigidBodyBuilder::dynamic()
+            };
+            let mp = mass_properties(
+                link.inertial.mass,
+                &link.inertial.com,
+                &link.inertial.inertia,
+            );
+            links.push(
+                physics.insert_body(
+                    builder
+                        .pose(pose(&posed.link_poses[i]))
+                        .additional_mass_properties(mp),
+                ),
+            );
+        }
+        for (j, joint) in mech.arm.joints.iter().enumerate() {
+            let data = revolute(
+                &joint.origin.isometry(),
+                &Isometry3::identity(),
+                &joint.unit_axis().into_inner(),
+            );
+            physics
+                .multibody_joints
+                .insert(links[j], links[j + 1], data, true)
+                .expect("a tree of links");
+        }
+        let mut gears = Vec::new();
+        for g in &mech.train.gears {
+            let inertia = g.rigid_inertia();
+            let world = posed.link_poses[g.bearing] * g.origin.isometry();
+            let body = physics.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .pose(pose(&world))
+                    .additional_mass_properties(mass_properties(
+                        inertia.mass,
+                        &inertia.com,
+                        &inertia.inertia,
+                    )),
+            );
+            let data = if g.fixed {
+                fixed_joint(&g.origin.isometry())
+            } else {
+                revolute(&g.origin.isometry(), &Isometry3::identity(), &Vector3::z())
+            };
+            physics
+                .multibody_joints
+                .insert(links[g.bearing], body, data, true)
+                .expect("a tree of links");
+            gears.push(body);
+        }
+        let id = |h: RigidBodyHandle, mj: &MultibodyJointSet| {
+            *mj.rigid_body_link(h).expect("in the multibody")
+        };
+        let multibody = id(links[1], &physics.multibody_joints).multibody;
+        let link_ids = links
+            .iter()
+            .map(|&h| id(h, &physics.multibody_joints).id)
+            .collect();
+        let gear_ids = gears
+            .iter()
+            .map(|&h| id(h, &physics.multibody_joints).id)
+            .collect();
+        let mut world = World {
+            physics,
+            links,
+            gears,
+            link_ids,
+            gear_ids,
+            multibody,
+        };
+        // Start at posture q: rapier's joint coordinates start at zero (the URDF's zero).
+        let mut disp = vec![0.0; world.ndofs()];
+        for (j, &qj) in q.iter().enumerate() {
+            disp[world.dof_of_link(j + 1)] = qj;
+        }
+        let mb = world
+            .physics
+            .multibody_joints
+            .get_multibody_mut(multibody)
+            .expect("multibody");
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&world.physics.bodies, false);
+        mb.update_rigid_bodies(&mut world.physics.bodies, true);
+        world.set_damping(mech);
+        world
+    }
+
+    fn multibody(&self) -> &Multibody {
+        self.physics
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .expect("multibody")
+    }
+
+    /// Number of generalized coordinates.
+    pub fn ndofs(&self) -> usize {
+        self.multibody().ndofs()
+    }
+
+    /// Index of a multibody link's first coordinate in the generalized vectors. (rapier
+    /// keeps assembly ids crate-private; a link's velocity view starts there.)
+    fn dof_of(&self, link_id: usize) -> usize {
+        let mb = self.multibody();
+        let all = mb.generalized_velocity();
+        let own = mb.joint_velocity(mb.link(link_id).expect("link"));
+        (own.as_ptr() as usize - all.as_ptr() as usize) / std::mem::size_of::<f64>()
+    }
+
+    fn dof_of_link(&self, link: usize) -> usize {
+        self.dof_of(self.link_ids[link])
+    }
+
+    /// Generalized coordinate index of each primary joint, then of each free gear.
+    pub fn dof_indices(&self, train: &GearTrain) -> Vec<usize> {
+        let mut v: Vec<usize> = (1..self.links.len()).map(|l| self.dof_of_link(l)).collect();
+        v.extend(
+            train
+                .gears
+                .iter()
+                .zip(&self.gear_ids)
+                .filter(|(g, _)| !g.fixed)
+                .map(|(_, &id)| self.dof_of(id)),
+        );
+        v
+    }
+
+    /// Generalized velocities in [`Self::dof_indices`] order (rad/s).
+    pub fn velocities(&self, train: &GearTrain) -> DVector<f64> {
+        let all = self.multibody().generalized_velocity();
+        DVector::from_iterator(
+            self.ndofs(),
+            self.dof_indices(train).into_iter().map(|i| all[i]),
+        )
+    }
+
+    /// Add a torque (N m, world) to a body for the next step.
+    pub fn add_torque(&mut self, body: RigidBodyHandle, torque: &Vector3<f64>) {
+        self.physics.bodies[body].add_torque(vec3(torque), true);
+    }
+
+    /// Clear the torques added for the last step.
+    pub fn reset_torques(&mut self) {
+        for &h in self.links.iter().chain(&self.gears) {
+            self.physics.bodies[h].reset_torques(true);
+        }
+    }
+
+    /// World axis of a body's frame z (gears) or any body-fixed direction.
+    pub fn body_axis(&self, body: RigidBodyHandle, local: &Vector3<f64>) -> Vector3<f64> {
+        let r = self.physics.bodies[body].rotation();
+        let v = *r * vec3(local);
+        Vector3::new(v.x, v.y, v.z)
+    }
+
+    /// Advance one step.
+    pub fn step(&mut self) {
+        self.physics.step();
+    }
+
+    /// The URDF's joint damping on the primary joints, zero on gears.
+    fn set_damping(&mut self, mech: &Mechanism) {
+        let dofs: Vec<usize> = (1..mech.arm.links.len())
+            .map(|l| self.dof_of_link(l))
+            .collect();
+        let mb = self
+            .physics
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("multibody");
+        mb.damping_mut().fill(0.0);
+        for (j, joint) in mech.arm.joints.iter().enumerate() {
+            mb.damping_mut()[dofs[j]] = joint.damping;
+        }
+    }
+}

@@ -1,0 +1,98 @@
+//! The mechanism in rapier: the multibody built from the mechanism file has the mass
+//! matrix the mechanism's own kinematics give (links, gears, frames, axes, inertias).
+
+use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rbr::arm;
+use rbr::mechanism::Mechanism;
+use rbr::simulation::World;
+use std::path::Path;
+
+fn mechanism(name: &str) -> Mechanism {
+    let m = rbr::model::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(format!("{name}.toml")),
+    )
+    .unwrap();
+    let d = rbr::design::design(&m).unwrap();
+    Mechanism::from_design(&m, &d).unwrap()
+}
+
+/// Mass matrix of the whole tree (primary joints, then every free gear's own angle),
+/// from twists and spatial inertias about the world origin.
+fn full_tree_mass_matrix(mech: &Mechanism, q: &[f64]) -> DMatrix<f64> {
+    let posed = mech.arm.pose(q);
+    let n = mech.arm.dof();
+    let free: Vec<usize> = (0..mech.train.gears.len())
+        .filter(|&g| !mech.train.gears[g].fixed)
+        .collect();
+    let size = n + free.len();
+    let mut m = DMatrix::zeros(size, size);
+    let mut add = |spatial: Matrix6<f64>, cols: Vec<(usize, nalgebra::Vector6<f64>)>| {
+        let mut jac = DMatrix::zeros(6, size);
+        for (c, s) in cols {
+            jac.set_column(c, &s);
+        }
+        let s = DMatrix::from_fn(6, 6, |a, b| spatial[(a, b)]);
+        m += jac.transpose() * s * &jac;
+    };
+    for i in 1..=n {
+        let spatial = mech.arm.links[i].inertial.spatial_at(&posed.link_poses[i]);
+        add(spatial, (0..i).map(|j| (j, posed.twist(j))).collect());
+    }
+    for (g, gear) in mech.train.gears.iter().enumerate() {
+        let pose = posed.link_poses[gear.bearing] * gear.origin.isometry();
+        let mut cols: Vec<_> = (0..gear.bearing).map(|j| (j, posed.twist(j))).collect();
+        if let Some(c) = free.iter().position(|&f| f == g) {
+            cols.push((
+                n + c,
+                arm::twist(&(pose.rotation * Vector3::z()), &pose.translation.vector),
+            ));
+        }
+        add(gear.rigid_inertia().spatial_at(&pose), cols);
+    }
+    m
+}
+
+#[test]
+fn rapier_multibody_accelerates_as_the_mechanism_mass_matrix_says() {
+    for name in ["planar-2dof", "chen-yao-3dof"] {
+        let mech = mechanism(name);
+        let q = mech.posture.clone();
+        let n = mech.arm.dof();
+        let dt = 1e-5;
+        let mut world = World::new(&mech, &q, Vector3::zeros(), dt, 1);
+        let posed = mech.arm.pose(&q);
+        let free: Vec<usize> = (0..mech.train.gears.len())
+            .filter(|&g| !mech.train.gears[g].fixed)
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let tau = DVector::from_iterator(
+            n + free.len(),
+            (0..n + free.len()).map(|_| rng.random_range(-1e-3..1e-3)),
+        );
+        for j in 0..n {
+            let t = posed.axes[j] * tau[j];
+            world.add_torque(world.links[j + 1], &t);
+            world.add_torque(world.links[j], &(-t));
+        }
+        for (c, &g) in free.iter().enumerate() {
+            let gear = &mech.train.gears[g];
+            let u = world.body_axis(world.gears[g], &Vector3::z());
+            let t = u * tau[n + c];
+            world.add_torque(world.gears[g], &t);
+            world.add_torque(world.links[gear.bearing], &(-t));
+        }
+        world.step();
+        let v = world.velocities(&mech.train);
+        let expect = full_tree_mass_matrix(&mech, &q).lu().solve(&tau).unwrap() * dt;
+        let err = (&v - &expect).amax() / expect.amax();
+        eprintln!("{name}: {} dofs, relative error {err:.2e}", v.len());
+        assert!(
+            err < 1e-6,
+            "{name}: relative error {err}\nrapier {v}\nexpected {expect}"
+        );
+    }
+}
