@@ -806,33 +806,8 @@ pub fn gear_rates(
         .filter(|&g| !train.gears[g].fixed)
         .collect();
     let column = |g: usize| free.iter().position(|&f| f == g);
-    let axis = |g: usize| {
-        (posed.link_poses[train.gears[g].bearing] * train.gears[g].origin.isometry()).rotation
-            * Vector3::z()
-    };
-    // (w_bearing - w_carrier) . u as coefficients of the joint rates.
-    let relative = |g: usize, carrier: usize| -> Result<Vec<f64>, LayoutError> {
-        let u = axis(g);
-        let bearing = train.gears[g].bearing;
-        let mut c = vec![0.0; n];
-        let (lo, hi, sign) = if bearing > carrier {
-            (carrier, bearing, 1.0)
-        } else {
-            (bearing, carrier, -1.0)
-        };
-        for (j, cj) in c.iter_mut().enumerate().take(hi).skip(lo) {
-            let z = posed.axes[j];
-            if z.cross(&u).norm() > 1e-9 {
-                return Err(err(format!(
-                    "gear `{}` turns about an axis other than joint {}'s, which moves its bearing relative to the carrier",
-                    train.gears[g].name,
-                    j + 1
-                )));
-            }
-            *cj = sign * z.dot(&u);
-        }
-        Ok(c)
-    };
+    let relative =
+        |g: usize, carrier: usize| bearing_relative_to_carrier(primary, &posed, train, g, carrier);
     let rows = train.meshes.len();
     let mut k_mat = DMatrix::zeros(rows, free.len());
     let mut r_mat = DMatrix::zeros(rows, n);
@@ -861,6 +836,39 @@ pub fn gear_rates(
         full.set_row(g, &c.row(i));
     }
     Ok(full)
+}
+
+/// Rotation rate of gear g's bearing link relative to `carrier`, about the gear's axis, as
+/// coefficients of the joint rates (`(w_bearing - w_carrier) . u_g = c . thetadot`). By
+/// the coaxial condition the same coefficients relate the angles. Err if the bearing turns
+/// relative to the carrier about another axis.
+pub fn bearing_relative_to_carrier(
+    primary: &PrimaryArm,
+    posed: &arm::Posed,
+    train: &GearTrain,
+    g: usize,
+    carrier: usize,
+) -> Result<Vec<f64>, LayoutError> {
+    let gear = &train.gears[g];
+    let u = (posed.link_poses[gear.bearing] * gear.origin.isometry()).rotation * Vector3::z();
+    let mut c = vec![0.0; primary.dof()];
+    let (lo, hi, sign) = if gear.bearing > carrier {
+        (carrier, gear.bearing, 1.0)
+    } else {
+        (gear.bearing, carrier, -1.0)
+    };
+    for (j, cj) in c.iter_mut().enumerate().take(hi).skip(lo) {
+        let z = posed.axes[j];
+        if z.cross(&u).norm() > 1e-9 {
+            return Err(err(format!(
+                "gear `{}` turns about an axis other than joint {}'s, which moves its bearing relative to the carrier",
+                gear.name,
+                j + 1
+            )));
+        }
+        *cj = sign * z.dot(&u);
+    }
+    Ok(c)
 }
 
 /// Structure matrix from the gear-train graph: `A(j,k)` = rate of rotor k relative to its

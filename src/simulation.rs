@@ -263,3 +263,211 @@ impl World {
         }
     }
 }
+
+impl World {
+    /// Generalized positions in [`Self::dof_indices`] order (rad): primary joint angles,
+    /// then free gears' angles relative to their bearing links.
+    pub fn positions(&self, train: &GearTrain) -> DVector<f64> {
+        let mb = self.multibody();
+        let angle = |id: usize| mb.link(id).expect("link").joint().coords()[3];
+        let mut v: Vec<f64> = self.link_ids[1..].iter().map(|&id| angle(id)).collect();
+        v.extend(
+            train
+                .gears
+                .iter()
+                .zip(&self.gear_ids)
+                .filter(|(g, _)| !g.fixed)
+                .map(|(_, &id)| angle(id)),
+        );
+        DVector::from_vec(v)
+    }
+
+    /// Set the generalized velocities (rad/s, [`Self::dof_indices`] order).
+    pub fn set_velocities(&mut self, train: &GearTrain, v: &DVector<f64>) {
+        let idx = self.dof_indices(train);
+        let mb = self
+            .physics
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("multibody");
+        let mut gv = mb.generalized_velocity_mut();
+        for (k, &i) in idx.iter().enumerate() {
+            gv[i] = v[k];
+        }
+    }
+}
+
+/// Joint-space mass matrix of the whole tree at joint angles q: primary joints, then every
+/// free gear's own angle (twists and spatial inertias about the world origin), kg m^2.
+pub fn full_mass_matrix(mech: &Mechanism, q: &[f64]) -> nalgebra::DMatrix<f64> {
+    let posed = mech.arm.pose(q);
+    let n = mech.arm.dof();
+    let free: Vec<usize> = (0..mech.train.gears.len())
+        .filter(|&g| !mech.train.gears[g].fixed)
+        .collect();
+    let size = n + free.len();
+    let mut m = nalgebra::DMatrix::zeros(size, size);
+    let mut add = |spatial: nalgebra::Matrix6<f64>, cols: Vec<(usize, nalgebra::Vector6<f64>)>| {
+        let mut jac = nalgebra::DMatrix::zeros(6, size);
+        for (c, s) in cols {
+            jac.set_column(c, &s);
+        }
+        let s = nalgebra::DMatrix::from_fn(6, 6, |a, b| spatial[(a, b)]);
+        m += jac.transpose() * s * &jac;
+    };
+    for i in 1..=n {
+        add(
+            mech.arm.links[i].inertial.spatial_at(&posed.link_poses[i]),
+            (0..i).map(|j| (j, posed.twist(j))).collect(),
+        );
+    }
+    for (g, gear) in mech.train.gears.iter().enumerate() {
+        let pose = posed.link_poses[gear.bearing] * gear.origin.isometry();
+        let mut cols: Vec<_> = (0..gear.bearing).map(|j| (j, posed.twist(j))).collect();
+        if let Some(c) = free.iter().position(|&f| f == g) {
+            cols.push((
+                n + c,
+                crate::arm::twist(&(pose.rotation * Vector3::z()), &pose.translation.vector),
+            ));
+        }
+        add(gear.rigid_inertia().spatial_at(&pose), cols);
+    }
+    m
+}
+
+/// One mesh as it runs: which coordinates give its gears' rotations relative to the carrier.
+#[derive(Clone, Debug)]
+struct MeshRuntime {
+    gears: (usize, usize),
+    carrier: usize,
+    /// alpha_g/c = own coordinate (if free) + coeff . theta, for gears a and b.
+    coeff: (Vec<f64>, Vec<f64>),
+    /// Generalized index of each gear's own coordinate, if free.
+    own: (Option<usize>, Option<usize>),
+    /// alpha at the reference state (the mesh centred in its backlash band).
+    alpha0: (f64, f64),
+    element: MeshElement,
+}
+
+/// The meshes and motors of a mechanism as force elements acting on a [`World`].
+#[derive(Clone, Debug)]
+pub struct DriveTrain {
+    meshes: Vec<MeshRuntime>,
+    n: usize,
+}
+
+use crate::drive::{MeshElement, MeshLoad};
+
+impl DriveTrain {
+    /// Force elements for the mechanism, the reference state being the generalized
+    /// positions `p0` (every mesh centred in its backlash band there).
+    pub fn new(
+        mech: &Mechanism,
+        p0: &DVector<f64>,
+    ) -> Result<DriveTrain, crate::geartrain::LayoutError> {
+        let n = mech.arm.dof();
+        let theta0: Vec<f64> = p0.iter().take(n).copied().collect();
+        let posed = mech.arm.pose(&theta0);
+        let free: Vec<usize> = (0..mech.train.gears.len())
+            .filter(|&g| !mech.train.gears[g].fixed)
+            .collect();
+        let own = |g: usize| free.iter().position(|&f| f == g).map(|c| n + c);
+        let mut meshes = Vec::new();
+        for m in &mech.train.meshes {
+            let (ga, gb) = (m.a.0, m.b.0);
+            let ca = crate::geartrain::bearing_relative_to_carrier(
+                &mech.arm,
+                &posed,
+                &mech.train,
+                ga,
+                m.carrier,
+            )?;
+            let cb = crate::geartrain::bearing_relative_to_carrier(
+                &mech.arm,
+                &posed,
+                &mech.train,
+                gb,
+                m.carrier,
+            )?;
+            let wheel_a = mech.train.gears[ga].wheels[m.a.1];
+            let wheel_b = mech.train.gears[gb].wheels[m.b.1];
+            let (ra, rb) = (wheel_a.pitch_radius(), wheel_b.pitch_radius());
+            // Damping from the damping ratio of the two gears' axial inertias on the line of action.
+            let (ia, ib) = (
+                mech.train.gears[ga].inertia[2],
+                mech.train.gears[gb].inertia[2],
+            );
+            let m_eff = 1.0 / (ra * ra / ia + rb * rb / ib);
+            let damping = 2.0 * m.damping_ratio * (m.stiffness * m_eff).sqrt();
+            let element = MeshElement {
+                ratio: m.ratio,
+                radius_b: rb,
+                backlash: m.backlash,
+                stiffness: m.stiffness,
+                damping,
+            };
+            let mut rt = MeshRuntime {
+                gears: (ga, gb),
+                carrier: m.carrier,
+                coeff: (ca, cb),
+                own: (own(ga), own(gb)),
+                alpha0: (0.0, 0.0),
+                element,
+            };
+            rt.alpha0 = (
+                relative(&rt.coeff.0, rt.own.0, p0, n),
+                relative(&rt.coeff.1, rt.own.1, p0, n),
+            );
+            meshes.push(rt);
+        }
+        Ok(DriveTrain { meshes, n })
+    }
+
+    /// Loads of every mesh for generalized positions and velocities.
+    pub fn loads(&self, p: &DVector<f64>, v: &DVector<f64>) -> Vec<MeshLoad> {
+        self.meshes
+            .iter()
+            .map(|m| {
+                let a = relative(&m.coeff.0, m.own.0, p, self.n) - m.alpha0.0;
+                let b = relative(&m.coeff.1, m.own.1, p, self.n) - m.alpha0.1;
+                let (ra, rb) = (
+                    relative(&m.coeff.0, m.own.0, v, self.n),
+                    relative(&m.coeff.1, m.own.1, v, self.n),
+                );
+                m.element.load(a, b, ra, rb)
+            })
+            .collect()
+    }
+
+    /// Elastic energy stored in the meshes, J.
+    pub fn energy(&self, p: &DVector<f64>) -> f64 {
+        self.meshes
+            .iter()
+            .map(|m| {
+                m.element.energy(
+                    relative(&m.coeff.0, m.own.0, p, self.n) - m.alpha0.0,
+                    relative(&m.coeff.1, m.own.1, p, self.n) - m.alpha0.1,
+                )
+            })
+            .sum()
+    }
+
+    /// Apply mesh loads to the world: each gear about its axis, the opposite sum on the
+    /// carrier (no net torque).
+    pub fn apply(&self, world: &mut World, loads: &[MeshLoad]) {
+        for (m, l) in self.meshes.iter().zip(loads) {
+            let ua = world.body_axis(world.gears[m.gears.0], &Vector3::z());
+            let ub = world.body_axis(world.gears[m.gears.1], &Vector3::z());
+            let (ta, tb) = (ua * l.torque_a, ub * l.torque_b);
+            world.add_torque(world.gears[m.gears.0], &ta);
+            world.add_torque(world.gears[m.gears.1], &tb);
+            world.add_torque(world.links[m.carrier], &(-(ta + tb)));
+        }
+    }
+}
+
+/// A gear's rotation (or rate) relative to a carrier from generalized positions (or velocities).
+fn relative(coeff: &[f64], own: Option<usize>, p: &DVector<f64>, n: usize) -> f64 {
+    let joints: f64 = coeff.iter().zip(p.iter().take(n)).map(|(c, x)| c * x).sum();
+    joints + own.map_or(0.0, |i| p[i])
+}

@@ -96,3 +96,56 @@ fn rapier_multibody_accelerates_as_the_mechanism_mass_matrix_says() {
         );
     }
 }
+
+#[test]
+fn positions_start_at_the_design_posture() {
+    let mech = mechanism("chen-yao-3dof");
+    let world = World::new(&mech, &mech.posture, Vector3::zeros(), 1e-4, 1);
+    let p = world.positions(&mech.train);
+    for (j, q) in mech.posture.iter().enumerate() {
+        assert!((p[j] - q).abs() < 1e-12, "joint {}: {} vs {q}", j + 1, p[j]);
+    }
+    assert!(
+        p.iter().skip(mech.arm.dof()).all(|x| x.abs() < 1e-15),
+        "gears at their laid-out angles"
+    );
+}
+
+#[test]
+fn meshes_conserve_energy_without_damping() {
+    // No gravity, no damping: kinetic energy of the whole tree plus the meshes' elastic
+    // energy stays constant while the gears rattle through their backlash and bounce.
+    let mut mech = mechanism("planar-2dof");
+    for m in &mut mech.train.meshes {
+        m.damping_ratio = 0.0;
+    }
+    let dt = 2e-6;
+    let mut world = World::new(&mech, &mech.posture, Vector3::zeros(), dt, 1);
+    let p0 = world.positions(&mech.train);
+    let drive = rbr::simulation::DriveTrain::new(&mech, &p0).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let v0 = DVector::from_iterator(p0.len(), (0..p0.len()).map(|_| rng.random_range(-0.5..0.5)));
+    world.set_velocities(&mech.train, &v0);
+    let energy = |world: &World| {
+        let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
+        let theta: Vec<f64> = p.iter().take(mech.arm.dof()).copied().collect();
+        let m = rbr::simulation::full_mass_matrix(&mech, &theta);
+        0.5 * (v.transpose() * m * &v)[0] + drive.energy(&p)
+    };
+    let e0 = energy(&world);
+    let mut contacts = 0;
+    for _ in 0..20_000 {
+        let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
+        let loads = drive.loads(&p, &v);
+        contacts += loads.iter().filter(|l| l.force != 0.0).count();
+        world.reset_torques();
+        drive.apply(&mut world, &loads);
+        world.step();
+    }
+    let e1 = energy(&world);
+    assert!(
+        contacts > 1000,
+        "the meshes engaged ({contacts} contact-steps)"
+    );
+    assert!((e1 - e0).abs() < 2e-3 * e0, "energy {e0} -> {e1}");
+}
