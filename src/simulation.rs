@@ -471,3 +471,124 @@ fn relative(coeff: &[f64], own: Option<usize>, p: &DVector<f64>, n: usize) -> f6
     let joints: f64 = coeff.iter().zip(p.iter().take(n)).map(|(c, x)| c * x).sum();
     joints + own.map_or(0.0, |i| p[i])
 }
+
+impl DriveTrain {
+    /// Highest mesh frequency (rad/s): `sqrt(k / m_eff)` over the meshes, with m_eff the two
+    /// gears' axial inertias reduced to the line of action.
+    pub fn highest_mesh_frequency(&self, mech: &Mechanism) -> f64 {
+        self.meshes
+            .iter()
+            .map(|m| {
+                let (ga, gb) = (&mech.train.gears[m.gears.0], &mech.train.gears[m.gears.1]);
+                let ra = m.element.radius_b * (m.element.ratio.abs());
+                let rb = m.element.radius_b;
+                let m_eff = 1.0 / (ra * ra / ga.inertia[2] + rb * rb / gb.inertia[2]);
+                (m.element.stiffness / m_eff).sqrt()
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
+/// Apply motor torques (N m, about each rotor's axis; the stator takes the reaction).
+pub fn apply_motor_torques(world: &mut World, train: &GearTrain, torques: &[f64]) {
+    for (motor, &t) in train.motors.iter().zip(torques) {
+        let u = world.body_axis(world.gears[motor.rotor], &Vector3::z());
+        world.add_torque(world.gears[motor.rotor], &(u * t));
+        world.add_torque(world.links[motor.stator], &(-(u * t)));
+    }
+}
+
+/// Generalized gravity torques on the primary joints (N m) for gravity `g` (m/s^2, world),
+/// gears moving with their bearing links: `sum m J_v^T g` over links and gears.
+pub fn gravity_torques(mech: &Mechanism, q: &[f64], g: &Vector3<f64>) -> DVector<f64> {
+    let posed = mech.arm.pose(q);
+    let n = mech.arm.dof();
+    let mut tau = DVector::zeros(n);
+    let mut add = |mass: f64, c: Vector3<f64>, upto: usize| {
+        for j in 0..upto {
+            tau[j] += posed.axes[j].cross(&(c - posed.points[j])).dot(&(g * mass));
+        }
+    };
+    for i in 1..=n {
+        let l = &mech.arm.links[i].inertial;
+        add(
+            l.mass,
+            (posed.link_poses[i] * nalgebra::Point3::from(l.com)).coords,
+            i,
+        );
+    }
+    for gear in &mech.train.gears {
+        let c = (posed.link_poses[gear.bearing] * gear.origin.isometry())
+            .translation
+            .vector;
+        add(gear.mass, c, gear.bearing);
+    }
+    tau
+}
+
+impl World {
+    /// Displace the generalized positions by `dp` ([`Self::dof_indices`] order, rad).
+    pub fn displace(&mut self, train: &GearTrain, dp: &DVector<f64>) {
+        let idx = self.dof_indices(train);
+        let mut disp = vec![0.0; self.ndofs()];
+        for (k, &i) in idx.iter().enumerate() {
+            disp[i] = dp[k];
+        }
+        let mb = self
+            .physics
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("multibody");
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&self.physics.bodies, false);
+        mb.update_rigid_bodies(&mut self.physics.bodies, true);
+    }
+}
+
+/// Static mesh forces (N, along each line of action) when the motors apply `xi` (N m) and
+/// the arm is held: each gear body's mesh torques balance the motor torque on it.
+pub fn static_mesh_forces(mech: &Mechanism, xi: &[f64]) -> Vec<f64> {
+    let t = &mech.train;
+    let mut force = vec![0.0; t.meshes.len()];
+    for (k, motor) in t.motors.iter().enumerate() {
+        // Torque on the current driving body from everything before it.
+        let mut torque_in = xi[k];
+        let mut body = motor.rotor;
+        for (i, m) in t
+            .meshes
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| m.line == motor.line)
+        {
+            assert_eq!(m.a.0, body, "meshes of a line are in drive order");
+            let rb = t.gears[m.b.0].wheels[m.b.1].pitch_radius();
+            // Balance on gear a: torque_in + f rb ratio = 0.
+            force[i] = -torque_in / (rb * m.ratio);
+            // Torque the mesh puts on gear b: -f rb.
+            torque_in = -force[i] * rb;
+            body = m.b.0;
+        }
+    }
+    force
+}
+
+/// Gear angles (relative to their laid-out angles, generalized-position order) that put
+/// every mesh at its static deflection for `forces`: `delta = f/c + sign(f) b/2`, solved
+/// from each line's fixed last gear back to its rotor.
+pub fn preload_displacement(mech: &Mechanism, forces: &[f64]) -> DVector<f64> {
+    let n = mech.arm.dof();
+    let t = &mech.train;
+    let free: Vec<usize> = (0..t.gears.len()).filter(|&g| !t.gears[g].fixed).collect();
+    let mut angle = vec![0.0; t.gears.len()];
+    for (i, m) in t.meshes.iter().enumerate().rev() {
+        let rb = t.gears[m.b.0].wheels[m.b.1].pitch_radius();
+        let delta = forces[i] / m.stiffness + forces[i].signum() * m.backlash / 2.0;
+        // delta = rb (q_b - ratio q_a)
+        angle[m.a.0] = (angle[m.b.0] - delta / rb) / m.ratio;
+    }
+    let mut dp = DVector::zeros(n + free.len());
+    for (c, &g) in free.iter().enumerate() {
+        dp[n + c] = angle[g];
+    }
+    dp
+}

@@ -149,3 +149,129 @@ fn meshes_conserve_energy_without_damping() {
     );
     assert!((e1 - e0).abs() < 2e-3 * e0, "energy {e0} -> {e1}");
 }
+
+#[test]
+fn accel_probe_matches_m_tot_inverse_a_xi() {
+    // From rest at the design posture, meshes at their static preload deflection, gravity
+    // on and compensated (A+ of the gravity load, following the posture), every motor
+    // preloaded in its own direction, plus a smoothly applied probe: the joint
+    // accelerations match M_tot^-1 A xi_probe (M_tot = M_p + the secondary links, rigid
+    // meshes) within 1% per joint. The compliant drive's own motion averages out over 50 ms.
+    for name in ["planar-2dof", "chen-yao-3dof"] {
+        let mech = mechanism(name);
+        let n = mech.arm.dof();
+        let q = mech.posture.clone();
+        let g = Vector3::new(0.0, 0.0, -9.81);
+        let probe_world = World::new(&mech, &q, g, 1e-4, 1);
+        let p0 = probe_world.positions(&mech.train);
+        let drive = rbr::simulation::DriveTrain::new(&mech, &p0).unwrap();
+        let omega = drive.highest_mesh_frequency(&mech);
+        let dt = 2.0 * std::f64::consts::PI / omega / 20.0;
+        let a = rbr::geartrain::structure_matrix(&mech.arm, &q, &mech.train).unwrap();
+        let pinv = a.clone().pseudo_inverse(1e-12).unwrap();
+        let dir: Vec<f64> = mech
+            .train
+            .motors
+            .iter()
+            .map(|m| f64::from(m.direction))
+            .collect();
+        let xi0 = rbr::design::null_vector(
+            &a,
+            &mech
+                .train
+                .motors
+                .iter()
+                .map(|m| m.direction)
+                .collect::<Vec<_>>(),
+        );
+        let hold = &pinv * (-rbr::simulation::gravity_torques(&mech, &q, &g));
+        let preload = 0.05;
+        let lambda = (0..n + 1)
+            .map(|k| (preload - dir[k] * hold[k]) / (dir[k] * xi0[k]))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let xi_probe = DVector::from_iterator(
+            n + 1,
+            [0.004, -0.003, -0.004, 0.003].into_iter().take(n + 1),
+        );
+        let xi_base = &hold + &xi0 * lambda;
+        let xi = &xi_base + &xi_probe;
+        assert!(
+            (0..n + 1).all(|k| dir[k] * xi[k] > 0.0 && dir[k] * xi_base[k] > 0.0),
+            "every motor pushes its own way: {xi}"
+        );
+        let m_tot = mech.arm.mass_matrix(&q)
+            + rbr::geartrain::secondary_inertia(&mech.arm, &q, &mech.train).unwrap();
+        let theory = m_tot.lu().solve(&(&a * &xi_probe)).unwrap();
+        // Two runs, with and without the probe, from the same preloaded start: the difference
+        // of the joint angles is the probe's response (preload transient and gravity cancel);
+        // fit it with c1 t + c2 t^2 over many joint-mode periods.
+        // The controller's gravity compensation follows the posture in both runs.
+        // The probe rises smoothly over 10 ms (well beyond the drive's slowest modes' periods),
+        // so it excites no ringing: the arm follows it quasi-statically.
+        let ramp = |t: f64| {
+            let x = (t / 0.01).min(1.0);
+            x * x * (3.0 - 2.0 * x)
+        };
+        let start_forces = rbr::simulation::static_mesh_forces(&mech, xi_base.as_slice());
+        let start = rbr::simulation::preload_displacement(&mech, &start_forces);
+        let run = |probe: &DVector<f64>| -> Vec<DVector<f64>> {
+            let mut world = World::new(&mech, &q, g, dt, 1);
+            world.displace(&mech.train, &start);
+            let steps = (0.05 / dt) as usize;
+            let mut out = Vec::with_capacity(steps);
+            for _ in 0..steps {
+                let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
+                let loads = drive.loads(&p, &v);
+                world.reset_torques();
+                drive.apply(&mut world, &loads);
+                let theta: Vec<f64> = p.iter().take(n).copied().collect();
+                let torques = &pinv * (-rbr::simulation::gravity_torques(&mech, &theta, &g))
+                    + &xi0 * lambda
+                    + probe * ramp(out.len() as f64 * dt);
+                rbr::simulation::apply_motor_torques(&mut world, &mech.train, torques.as_slice());
+                world.step();
+                out.push(world.positions(&mech.train).rows(0, n).into_owned());
+            }
+            out
+        };
+        let (with, without) = (run(&xi_probe), run(&DVector::zeros(n + 1)));
+        // theta_diff(t) = G xi_probe S2(t), S2 the double integral of the ramp: a one-parameter
+        // least-squares fit per joint.
+        let mut s1 = 0.0;
+        let mut s2 = 0.0;
+        let mut basis = Vec::with_capacity(with.len());
+        for s in 0..with.len() {
+            s1 += ramp(s as f64 * dt) * dt;
+            s2 += s1 * dt;
+            basis.push(s2);
+        }
+        let mut measured = DVector::zeros(n);
+        for j in 0..n {
+            let (num, den) = with
+                .iter()
+                .zip(&without)
+                .zip(&basis)
+                .fold((0.0, 0.0), |acc, ((a, b), x)| {
+                    (acc.0 + (a[j] - b[j]) * x, acc.1 + x * x)
+                });
+            measured[j] = num / den;
+        }
+        for j in 0..n {
+            let err = (measured[j] - theory[j]).abs() / theory[j].abs();
+            eprintln!(
+                "{name}: joint {}: measured {:.4} rad/s^2, theory {:.4}, error {:.2}% (dt {dt:.2e} s)",
+                j + 1,
+                measured[j],
+                theory[j],
+                err * 100.0
+            );
+            assert!(
+                err < 0.01,
+                "{name}: joint {}: measured {} vs theory {}",
+                j + 1,
+                measured[j],
+                theory[j]
+            );
+        }
+    }
+}
