@@ -159,18 +159,9 @@ impl World {
             multibody,
         };
         // Start at posture q: rapier's joint coordinates start at zero (the URDF's zero).
-        let mut disp = vec![0.0; world.ndofs()];
-        for (j, &qj) in q.iter().enumerate() {
-            disp[world.dof_of_link(j + 1)] = qj;
-        }
-        let mb = world
-            .physics
-            .multibody_joints
-            .get_multibody_mut(multibody)
-            .expect("multibody");
-        mb.apply_displacements(&disp);
-        mb.forward_kinematics(&world.physics.bodies, false);
-        mb.update_rigid_bodies(&mut world.physics.bodies, true);
+        let mut dp = DVector::zeros(world.ndofs());
+        dp.rows_mut(0, q.len()).copy_from_slice(q);
+        world.displace(&mech.train, &dp);
         world.set_damping(mech);
         world
     }

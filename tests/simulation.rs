@@ -1,10 +1,11 @@
-//! The mechanism in rapier: the multibody built from the mechanism file has the mass
-//! matrix the mechanism's own kinematics give (links, gears, frames, axes, inertias).
+//! The mechanism in rapier: the multibody built from the mechanism file accelerates as the
+//! mechanism's own kinematics and inertias say (`full_mass_matrix`, built from twists and
+//! spatial inertias, independently of rapier), meshes conserve energy, and the accel probe
+//! matches M_tot^-1 A xi.
 
-use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
+use nalgebra::{DVector, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rbr::arm;
 use rbr::mechanism::Mechanism;
 use rbr::simulation::World;
 use std::path::Path;
@@ -18,42 +19,6 @@ fn mechanism(name: &str) -> Mechanism {
     .unwrap();
     let d = rbr::design::design(&m).unwrap();
     Mechanism::from_design(&m, &d).unwrap()
-}
-
-/// Mass matrix of the whole tree (primary joints, then every free gear's own angle),
-/// from twists and spatial inertias about the world origin.
-fn full_tree_mass_matrix(mech: &Mechanism, q: &[f64]) -> DMatrix<f64> {
-    let posed = mech.arm.pose(q);
-    let n = mech.arm.dof();
-    let free: Vec<usize> = (0..mech.train.gears.len())
-        .filter(|&g| !mech.train.gears[g].fixed)
-        .collect();
-    let size = n + free.len();
-    let mut m = DMatrix::zeros(size, size);
-    let mut add = |spatial: Matrix6<f64>, cols: Vec<(usize, nalgebra::Vector6<f64>)>| {
-        let mut jac = DMatrix::zeros(6, size);
-        for (c, s) in cols {
-            jac.set_column(c, &s);
-        }
-        let s = DMatrix::from_fn(6, 6, |a, b| spatial[(a, b)]);
-        m += jac.transpose() * s * &jac;
-    };
-    for i in 1..=n {
-        let spatial = mech.arm.links[i].inertial.spatial_at(&posed.link_poses[i]);
-        add(spatial, (0..i).map(|j| (j, posed.twist(j))).collect());
-    }
-    for (g, gear) in mech.train.gears.iter().enumerate() {
-        let pose = posed.link_poses[gear.bearing] * gear.origin.isometry();
-        let mut cols: Vec<_> = (0..gear.bearing).map(|j| (j, posed.twist(j))).collect();
-        if let Some(c) = free.iter().position(|&f| f == g) {
-            cols.push((
-                n + c,
-                arm::twist(&(pose.rotation * Vector3::z()), &pose.translation.vector),
-            ));
-        }
-        add(gear.rigid_inertia().spatial_at(&pose), cols);
-    }
-    m
 }
 
 #[test]
@@ -87,7 +52,11 @@ fn rapier_multibody_accelerates_as_the_mechanism_mass_matrix_says() {
         }
         world.step();
         let v = world.velocities(&mech.train);
-        let expect = full_tree_mass_matrix(&mech, &q).lu().solve(&tau).unwrap() * dt;
+        let expect = rbr::simulation::full_mass_matrix(&mech, &q)
+            .lu()
+            .solve(&tau)
+            .unwrap()
+            * dt;
         let err = (&v - &expect).amax() / expect.amax();
         eprintln!("{name}: {} dofs, relative error {err:.2e}", v.len());
         assert!(
