@@ -159,7 +159,7 @@ impl World {
             multibody,
         };
         // Start at posture q: rapier's joint coordinates start at zero (the URDF's zero).
-        let mut dp = DVector::zeros(world.ndofs());
+        let mut dp = DVector::zeros(world.coordinate_links(&mech.train).len());
         dp.rows_mut(0, q.len()).copy_from_slice(q);
         world.displace(&mech.train, &dp);
         world.set_damping(mech);
@@ -173,7 +173,8 @@ impl World {
             .expect("multibody")
     }
 
-    /// Number of generalized coordinates.
+    /// Number of degrees of freedom of rapier's multibody (a fixed root may count 6 until
+    /// the first step).
     pub fn ndofs(&self) -> usize {
         self.multibody().ndofs()
     }
@@ -187,30 +188,34 @@ impl World {
         (own.as_ptr() as usize - all.as_ptr() as usize) / std::mem::size_of::<f64>()
     }
 
-    fn dof_of_link(&self, link: usize) -> usize {
-        self.dof_of(self.link_ids[link])
+    /// Multibody link ids of the generalized coordinates: links 1..=n (their joints), then
+    /// every free gear.
+    fn coordinate_links(&self, train: &GearTrain) -> Vec<usize> {
+        let gears = train
+            .gears
+            .iter()
+            .zip(&self.gear_ids)
+            .filter(|(g, _)| !g.fixed)
+            .map(|(_, &id)| id);
+        self.link_ids[1..].iter().copied().chain(gears).collect()
     }
 
     /// Generalized coordinate index of each primary joint, then of each free gear.
     pub fn dof_indices(&self, train: &GearTrain) -> Vec<usize> {
-        let mut v: Vec<usize> = (1..self.links.len()).map(|l| self.dof_of_link(l)).collect();
-        v.extend(
-            train
-                .gears
-                .iter()
-                .zip(&self.gear_ids)
-                .filter(|(g, _)| !g.fixed)
-                .map(|(_, &id)| self.dof_of(id)),
-        );
-        v
+        self.coordinate_links(train)
+            .into_iter()
+            .map(|id| self.dof_of(id))
+            .collect()
     }
 
     /// Generalized velocities in [`Self::dof_indices`] order (rad/s).
     pub fn velocities(&self, train: &GearTrain) -> DVector<f64> {
         let all = self.multibody().generalized_velocity();
-        DVector::from_iterator(
-            self.ndofs(),
-            self.dof_indices(train).into_iter().map(|i| all[i]),
+        DVector::from_vec(
+            self.dof_indices(train)
+                .into_iter()
+                .map(|i| all[i])
+                .collect(),
         )
     }
 
@@ -240,9 +245,7 @@ impl World {
 
     /// The URDF's joint damping on the primary joints, zero on gears.
     fn set_damping(&mut self, mech: &Mechanism) {
-        let dofs: Vec<usize> = (1..mech.arm.links.len())
-            .map(|l| self.dof_of_link(l))
-            .collect();
+        let dofs = self.dof_indices(&mech.train);
         let mb = self
             .physics
             .multibody_joints
@@ -261,16 +264,12 @@ impl World {
     pub fn positions(&self, train: &GearTrain) -> DVector<f64> {
         let mb = self.multibody();
         let angle = |id: usize| mb.link(id).expect("link").joint().coords()[3];
-        let mut v: Vec<f64> = self.link_ids[1..].iter().map(|&id| angle(id)).collect();
-        v.extend(
-            train
-                .gears
-                .iter()
-                .zip(&self.gear_ids)
-                .filter(|(g, _)| !g.fixed)
-                .map(|(_, &id)| angle(id)),
-        );
-        DVector::from_vec(v)
+        DVector::from_vec(
+            self.coordinate_links(train)
+                .into_iter()
+                .map(angle)
+                .collect(),
+        )
     }
 
     /// Set the generalized velocities (rad/s, [`Self::dof_indices`] order).
