@@ -399,5 +399,6 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
             }
         }
     }
+    eprintln!("{tried} structures designed from random A (n = 2..4)");
     assert!(tried > 300, "{tried} structures designed");
 }
