@@ -509,6 +509,7 @@ fn motor_stages(
 ) {
     let m = b.s.motor_module;
     let z = b.posed.axes[first];
+    // Motors of different lines leave their transfer gears in directions 90 degrees apart.
     let dir = radial(&z, k as f64 * PI / 2.0 + 0.3);
     let t_world = b.gears[transfer].1;
     // Each external mesh between parallel, equally directed axes reverses the rotation;
@@ -698,9 +699,11 @@ fn joint_stage(
     // Kinematic ratio -s_a s_b N_a/N_b must have gamma's sign (ratio = 1/gamma).
     let s_a = 1.0;
     let s_b = -gamma.signum() * s_a;
-    let spacing = 1.0 + 0.15 * k as f64;
-    let ca = o + za * (s_a * rb * spacing);
-    let cb = o + zb * (s_b * ra * spacing);
+    // Pitch circles touch: wheel a's centre lies r_b from the apex along its axis, wheel
+    // b's r_a along its own. (Lines sharing an axis pair share this place: the layout does
+    // not check collisions between lines.)
+    let ca = o + za * (s_a * rb);
+    let cb = o + zb * (s_b * ra);
     let from_world = b.gears[from].1;
     let wa = Wheel {
         teeth: stage.driver,
@@ -734,6 +737,7 @@ fn joint_stage(
     Ok(id)
 }
 
+/// Where line k's gears sit along a shared joint axis, m (lines 12 mm apart).
 fn axial_offset(k: usize) -> f64 {
     0.012 * k as f64 - 0.018
 }

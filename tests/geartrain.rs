@@ -152,6 +152,28 @@ fn layout_geometry_teeth_and_centre_distances() {
                     "{}: bevel axes at right angles",
                     mesh.name
                 );
+                // Pitch cones share their apex (the axes' intersection) and the pitch circles
+                // touch: each wheel's centre is the mate's pitch radius from the apex.
+                let (ca, cb) = (
+                    xa.translation.vector + ua * wa.axial_offset,
+                    xb.translation.vector + ub * wb.axial_offset,
+                );
+                let apex = ca - ua * ua.dot(&(ca - cb));
+                assert!(
+                    (apex - cb).cross(&ub).norm() < 1e-9,
+                    "{}: apex on both axes",
+                    mesh.name
+                );
+                assert!(
+                    ((ca - apex).norm() - wb.pitch_radius()).abs() < 1e-9,
+                    "{}",
+                    mesh.name
+                );
+                assert!(
+                    ((cb - apex).norm() - wa.pitch_radius()).abs() < 1e-9,
+                    "{}",
+                    mesh.name
+                );
             }
         }
     }

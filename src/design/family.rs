@@ -109,15 +109,6 @@ impl InertiaMatch {
         }
         b
     }
-    /// Unknowns from a structure matrix A (N m per N m) and input inertias w (kg m^2).
-    pub fn unknowns_of(&self, a: &DMatrix<f64>, w: &[f64]) -> DVector<f64> {
-        DVector::from_iterator(
-            self.entries.len(),
-            self.entries
-                .iter()
-                .map(|&(j, k)| a[(j, k)] * w[k].sqrt() / self.row_scale[j]),
-        )
-    }
     /// Structure matrix A from the unknowns and input inertias w (kg m^2).
     pub fn structure_matrix(&self, x: &DVector<f64>, w: &[f64]) -> DMatrix<f64> {
         let b = self.b_matrix(x);
