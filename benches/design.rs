@@ -51,9 +51,47 @@ fn design_layout_emit(c: &mut Criterion) {
     });
 }
 
+fn simulation(c: &mut Criterion) {
+    let model = rbr::model::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/chen-yao-3dof.toml"
+    )))
+    .expect("shipped model");
+    let d = rbr::design::design(&model).expect("design");
+    let mech = rbr::mechanism::Mechanism::from_design(&model, &d).expect("layout");
+    let g = nalgebra::Vector3::new(0.0, 0.0, -9.81);
+    let dt = 1e-6;
+    let steps = 1000;
+    c.bench_function(
+        "rapier step x1000, chen-yao-3dof bodies, no meshes (baseline)",
+        |b| {
+            let mut world = rbr::simulation::World::new(&mech, &mech.posture, g, dt, 1);
+            b.iter(|| {
+                for _ in 0..steps {
+                    world.step();
+                }
+            })
+        },
+    );
+    c.bench_function("step x1000 with meshes, chen-yao-3dof", |b| {
+        let mut world = rbr::simulation::World::new(&mech, &mech.posture, g, dt, 1);
+        let p0 = world.positions(&mech.train);
+        let drive = rbr::simulation::DriveTrain::new(&mech, &p0).expect("drive");
+        b.iter(|| {
+            for _ in 0..steps {
+                let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
+                let loads = drive.loads(&p, &v);
+                world.reset_torques();
+                drive.apply(&mut world, &loads);
+                world.step();
+            }
+        })
+    });
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(4));
-    targets = enumeration, design, design_layout_emit
+    targets = enumeration, design, design_layout_emit, simulation
 }
 criterion_main!(benches);

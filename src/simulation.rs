@@ -582,3 +582,47 @@ pub fn preload_displacement(mech: &Mechanism, forces: &[f64]) -> DVector<f64> {
     }
     dp
 }
+
+impl DriveTrain {
+    /// Stiffness matrix of the meshes in contact (N m/rad, generalized coordinates):
+    /// `sum_m k_m g_m g_m^T`, `g_m = d delta_m / d p`.
+    pub fn stiffness_matrix(&self, size: usize) -> nalgebra::DMatrix<f64> {
+        let mut k = nalgebra::DMatrix::zeros(size, size);
+        for m in &self.meshes {
+            let e = &m.element;
+            let mut g = DVector::zeros(size);
+            for j in 0..self.n {
+                g[j] = e.radius_b * (m.coeff.1[j] - e.ratio * m.coeff.0[j]);
+            }
+            if let Some(i) = m.own.1 {
+                g[i] += e.radius_b;
+            }
+            if let Some(i) = m.own.0 {
+                g[i] -= e.radius_b * e.ratio;
+            }
+            k += &g * g.transpose() * e.stiffness;
+        }
+        k
+    }
+
+    /// Natural frequencies (rad/s, ascending) of the drive with every mesh in contact at
+    /// joint angles q: `K v = w^2 M v`. The first n are the arm's free motions (zero).
+    pub fn natural_frequencies(&self, mech: &Mechanism, q: &[f64]) -> Vec<f64> {
+        let m = full_mass_matrix(mech, q);
+        let k = self.stiffness_matrix(m.nrows());
+        let l = m
+            .cholesky()
+            .expect("the mass matrix is positive definite")
+            .l();
+        let l_inv = l.clone().try_inverse().expect("invertible");
+        let a = &l_inv * k * l_inv.transpose();
+        let mut w: Vec<f64> = a
+            .symmetric_eigen()
+            .eigenvalues
+            .iter()
+            .map(|&v| v.max(0.0).sqrt())
+            .collect();
+        w.sort_by(f64::total_cmp);
+        w
+    }
+}

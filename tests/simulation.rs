@@ -134,7 +134,8 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
         let probe_world = World::new(&mech, &q, g, 1e-4, 1);
         let p0 = probe_world.positions(&mech.train);
         let drive = rbr::simulation::DriveTrain::new(&mech, &p0).unwrap();
-        let omega = drive.highest_mesh_frequency(&mech);
+        // 20 steps per period of the stiffest mode of the drive.
+        let omega = *drive.natural_frequencies(&mech, &q).last().unwrap();
         let dt = 2.0 * std::f64::consts::PI / omega / 20.0;
         let a = rbr::geartrain::structure_matrix(&mech.arm, &q, &mech.train).unwrap();
         let pinv = a.clone().pseudo_inverse(1e-12).unwrap();
@@ -242,5 +243,38 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
                 theory[j]
             );
         }
+    }
+}
+
+#[test]
+fn drive_modes_have_n_free_motions_and_bound_the_time_step() {
+    // With every mesh in contact the drive is a linear elastic system whose only free
+    // motions are the arm's n rigid-gear motions; the estimate per mesh used for the time
+    // step bounds the stiffest mode within a factor of two.
+    for name in ["planar-2dof", "chen-yao-3dof"] {
+        let mech = mechanism(name);
+        let world = World::new(&mech, &mech.posture, Vector3::zeros(), 1e-5, 1);
+        let p0 = world.positions(&mech.train);
+        let drive = rbr::simulation::DriveTrain::new(&mech, &p0).unwrap();
+        let w = drive.natural_frequencies(&mech, &mech.posture);
+        let n = mech.arm.dof();
+        let top = *w.last().unwrap();
+        assert!(
+            w[..n].iter().all(|&x| x < 1e-6 * top),
+            "{name}: {:?}",
+            &w[..n + 1]
+        );
+        assert!(w[n] > 1e-3 * top, "{name}: lowest mesh mode {}", w[n]);
+        let estimate = drive.highest_mesh_frequency(&mech);
+        assert!(
+            estimate > 0.5 * top && estimate < 2.0 * top,
+            "{name}: estimate {estimate} vs stiffest mode {top}"
+        );
+        eprintln!(
+            "{name}: lowest mesh mode {:.1} Hz, stiffest {:.1} Hz, per-mesh estimate {:.1} Hz",
+            w[n] / (2.0 * std::f64::consts::PI),
+            top / (2.0 * std::f64::consts::PI),
+            estimate / (2.0 * std::f64::consts::PI)
+        );
     }
 }
