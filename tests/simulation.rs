@@ -116,6 +116,10 @@ fn meshes_conserve_energy_without_damping() {
         contacts > 1000,
         "the meshes engaged ({contacts} contact-steps)"
     );
+    eprintln!(
+        "energy {e0:.6e} J -> {e1:.6e} J, drift {:.2e}, {contacts} contact-steps",
+        (e1 - e0).abs() / e0
+    );
     assert!((e1 - e0).abs() < 2e-3 * e0, "energy {e0} -> {e1}");
 }
 
