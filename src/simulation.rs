@@ -19,10 +19,11 @@ pub struct World {
     pub links: Vec<RigidBodyHandle>,
     /// Gear bodies, in the gear train's order.
     pub gears: Vec<RigidBodyHandle>,
-    /// Multibody link id (within the one multibody) of each primary link and gear.
-    link_ids: Vec<usize>,
-    gear_ids: Vec<usize>,
-    multibody: MultibodyIndex,
+    /// Multibody link of each primary link and gear. Gears borne by the fixed base hang
+    /// from fixed anchors of their own: separate one-DoF multibodies, which keeps rapier's
+    /// dense multibody mass matrix of the arm small.
+    link_ids: Vec<MultibodyLinkId>,
+    gear_ids: Vec<MultibodyLinkId>,
 }
 
 fn vec3(v: &Vector3<f64>) -> Vector {
@@ -132,23 +133,27 @@ impl World {
             } else {
                 revolute(&g.origin.isometry(), &Isometry3::identity(), &Vector3::z())
             };
+            let parent = if g.bearing == 0 {
+                physics.insert_body(RigidBodyBuilder::fixed().pose(pose(&posed.link_poses[0])))
+            } else {
+                links[g.bearing]
+            };
             physics
                 .multibody_joints
-                .insert(links[g.bearing], body, data, true)
+                .insert(parent, body, data, true)
                 .expect("a tree of links");
             gears.push(body);
         }
         let id = |h: RigidBodyHandle, mj: &MultibodyJointSet| {
             *mj.rigid_body_link(h).expect("in the multibody")
         };
-        let multibody = id(links[1], &physics.multibody_joints).multibody;
         let link_ids = links
             .iter()
-            .map(|&h| id(h, &physics.multibody_joints).id)
+            .map(|&h| id(h, &physics.multibody_joints))
             .collect();
         let gear_ids = gears
             .iter()
-            .map(|&h| id(h, &physics.multibody_joints).id)
+            .map(|&h| id(h, &physics.multibody_joints))
             .collect();
         let mut world = World {
             physics,
@@ -156,7 +161,6 @@ impl World {
             gears,
             link_ids,
             gear_ids,
-            multibody,
         };
         // Start at posture q: rapier's joint coordinates start at zero (the URDF's zero).
         let mut dp = DVector::zeros(world.coordinate_links(&mech.train).len());
@@ -166,31 +170,25 @@ impl World {
         world
     }
 
-    fn multibody(&self) -> &Multibody {
+    fn multibody(&self, link: MultibodyLinkId) -> &Multibody {
         self.physics
             .multibody_joints
-            .get_multibody(self.multibody)
+            .get_multibody(link.multibody)
             .expect("multibody")
     }
 
-    /// Number of degrees of freedom of rapier's multibody (a fixed root may count 6 until
-    /// the first step).
-    pub fn ndofs(&self) -> usize {
-        self.multibody().ndofs()
-    }
-
-    /// Index of a multibody link's first coordinate in the generalized vectors. (rapier
-    /// keeps assembly ids crate-private; a link's velocity view starts there.)
-    fn dof_of(&self, link_id: usize) -> usize {
-        let mb = self.multibody();
+    /// Index of a link's coordinate in its multibody's generalized vectors. (rapier keeps
+    /// assembly ids crate-private; a link's velocity view starts there.)
+    fn dof_of(&self, link: MultibodyLinkId) -> usize {
+        let mb = self.multibody(link);
         let all = mb.generalized_velocity();
-        let own = mb.joint_velocity(mb.link(link_id).expect("link"));
+        let own = mb.joint_velocity(mb.link(link.id).expect("link"));
         (own.as_ptr() as usize - all.as_ptr() as usize) / std::mem::size_of::<f64>()
     }
 
-    /// Multibody link ids of the generalized coordinates: links 1..=n (their joints), then
+    /// Multibody links of the generalized coordinates: links 1..=n (their joints), then
     /// every free gear.
-    fn coordinate_links(&self, train: &GearTrain) -> Vec<usize> {
+    fn coordinate_links(&self, train: &GearTrain) -> Vec<MultibodyLinkId> {
         let gears = train
             .gears
             .iter()
@@ -200,21 +198,15 @@ impl World {
         self.link_ids[1..].iter().copied().chain(gears).collect()
     }
 
-    /// Generalized coordinate index of each primary joint, then of each free gear.
-    pub fn dof_indices(&self, train: &GearTrain) -> Vec<usize> {
-        self.coordinate_links(train)
-            .into_iter()
-            .map(|id| self.dof_of(id))
-            .collect()
-    }
-
-    /// Generalized velocities in [`Self::dof_indices`] order (rad/s).
+    /// Generalized velocities (rad/s): primary joints, then free gears.
     pub fn velocities(&self, train: &GearTrain) -> DVector<f64> {
-        let all = self.multibody().generalized_velocity();
         DVector::from_vec(
-            self.dof_indices(train)
+            self.coordinate_links(train)
                 .into_iter()
-                .map(|i| all[i])
+                .map(|l| {
+                    let mb = self.multibody(l);
+                    mb.joint_velocity(mb.link(l.id).expect("link"))[0]
+                })
                 .collect(),
         )
     }
@@ -245,25 +237,33 @@ impl World {
 
     /// The URDF's joint damping on the primary joints, zero on gears.
     fn set_damping(&mut self, mech: &Mechanism) {
-        let dofs = self.dof_indices(&mech.train);
-        let mb = self
-            .physics
-            .multibody_joints
-            .get_multibody_mut(self.multibody)
-            .expect("multibody");
-        mb.damping_mut().fill(0.0);
-        for (j, joint) in mech.arm.joints.iter().enumerate() {
-            mb.damping_mut()[dofs[j]] = joint.damping;
+        let coords = self.coordinate_links(&mech.train);
+        let dofs: Vec<usize> = coords.iter().map(|&l| self.dof_of(l)).collect();
+        for l in &coords {
+            let mb = self
+                .physics
+                .multibody_joints
+                .get_multibody_mut(l.multibody)
+                .expect("multibody");
+            mb.damping_mut().fill(0.0);
+        }
+        for (k, joint) in mech.arm.joints.iter().enumerate() {
+            let mb = self
+                .physics
+                .multibody_joints
+                .get_multibody_mut(coords[k].multibody)
+                .expect("multibody");
+            mb.damping_mut()[dofs[k]] = joint.damping;
         }
     }
 }
 
 impl World {
-    /// Generalized positions in [`Self::dof_indices`] order (rad): primary joint angles,
-    /// then free gears' angles relative to their bearing links.
+    /// Generalized positions (rad): primary joint angles, then free gears' angles
+    /// relative to their bearing links.
     pub fn positions(&self, train: &GearTrain) -> DVector<f64> {
-        let mb = self.multibody();
-        let angle = |id: usize| mb.link(id).expect("link").joint().coords()[3];
+        let angle =
+            |l: MultibodyLinkId| self.multibody(l).link(l.id).expect("link").joint().coords()[3];
         DVector::from_vec(
             self.coordinate_links(train)
                 .into_iter()
@@ -272,17 +272,16 @@ impl World {
         )
     }
 
-    /// Set the generalized velocities (rad/s, [`Self::dof_indices`] order).
+    /// Set the generalized velocities (rad/s, order of [`Self::positions`]).
     pub fn set_velocities(&mut self, train: &GearTrain, v: &DVector<f64>) {
-        let idx = self.dof_indices(train);
-        let mb = self
-            .physics
-            .multibody_joints
-            .get_multibody_mut(self.multibody)
-            .expect("multibody");
-        let mut gv = mb.generalized_velocity_mut();
-        for (k, &i) in idx.iter().enumerate() {
-            gv[i] = v[k];
+        for (k, l) in self.coordinate_links(train).into_iter().enumerate() {
+            let dof = self.dof_of(l);
+            let mb = self
+                .physics
+                .multibody_joints
+                .get_multibody_mut(l.multibody)
+                .expect("multibody");
+            mb.generalized_velocity_mut()[dof] = v[k];
         }
     }
 }
@@ -517,21 +516,31 @@ pub fn gravity_torques(mech: &Mechanism, q: &[f64], g: &Vector3<f64>) -> DVector
 }
 
 impl World {
-    /// Displace the generalized positions by `dp` ([`Self::dof_indices`] order, rad).
+    /// Displace the generalized positions by `dp` (order of [`Self::positions`], rad).
     pub fn displace(&mut self, train: &GearTrain, dp: &DVector<f64>) {
-        let idx = self.dof_indices(train);
-        let mut disp = vec![0.0; self.ndofs()];
-        for (k, &i) in idx.iter().enumerate() {
-            disp[i] = dp[k];
+        let mut by_multibody: Vec<(MultibodyIndex, Vec<f64>)> = Vec::new();
+        for (k, l) in self.coordinate_links(train).into_iter().enumerate() {
+            let dof = self.dof_of(l);
+            let size = self.multibody(l).ndofs();
+            let entry = match by_multibody.iter().position(|(m, _)| *m == l.multibody) {
+                Some(i) => &mut by_multibody[i].1,
+                None => {
+                    by_multibody.push((l.multibody, vec![0.0; size]));
+                    &mut by_multibody.last_mut().expect("pushed").1
+                }
+            };
+            entry[dof] = dp[k];
         }
-        let mb = self
-            .physics
-            .multibody_joints
-            .get_multibody_mut(self.multibody)
-            .expect("multibody");
-        mb.apply_displacements(&disp);
-        mb.forward_kinematics(&self.physics.bodies, false);
-        mb.update_rigid_bodies(&mut self.physics.bodies, true);
+        for (index, disp) in by_multibody {
+            let mb = self
+                .physics
+                .multibody_joints
+                .get_multibody_mut(index)
+                .expect("multibody");
+            mb.apply_displacements(&disp);
+            mb.forward_kinematics(&self.physics.bodies, false);
+            mb.update_rigid_bodies(&mut self.physics.bodies, true);
+        }
     }
 }
 
