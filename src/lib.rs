@@ -14,6 +14,7 @@ pub mod mechanism;
 pub mod model;
 pub mod output;
 pub mod report;
+pub mod scenario;
 pub mod simulation;
 pub mod structures;
 pub mod teeth;
