@@ -3,8 +3,9 @@
 //!
 //! Controller: computed torque with the rigid-mesh model `M_tot = M_p + secondary links`
 //! and gravity, plus PD, at the control rate; joint torques are distributed over the
-//! motors by `xi = A^+ tau + lambda xi_0` (smallest preload-respecting lambda); each motor
-//! applies only its own direction, clamped to its limit.
+//! motors by `xi = A^+ tau + lambda xi_0` (smallest preload-respecting lambda, held so that
+//! it falls no faster than `preload_hold`: abrupt drops of the lines' internal preload ring
+//! the drive); each motor applies only its own direction, clamped to its limit.
 
 use crate::drive::{self, Flank, MotorElement};
 use crate::geartrain;
@@ -55,6 +56,8 @@ pub struct Tracking {
     pub gravity: Vector3<f64>,
     /// Steps per period of the drive's stiffest mode.
     pub steps_per_period: f64,
+    /// Time constant (s) over which the null-space preload multiplier may fall.
+    pub preload_hold: f64,
 }
 
 /// What a run measured.
@@ -135,6 +138,7 @@ pub fn track(mech: &Mechanism, s: &Tracking) -> TrackingRun {
     let mut torque_reversals = vec![0; n];
     let (mut max_error, mut saturated, mut peak) = (0.0f64, 0, 0.0f64);
     let mut applied = vec![0.0; motors.len()];
+    let mut held_lambda = f64::NEG_INFINITY;
     for step in 0..steps {
         let t = step as f64 * dt;
         let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
@@ -149,10 +153,17 @@ pub fn track(mech: &Mechanism, s: &Tracking) -> TrackingRun {
                 torque_sign[j] = sign;
             }
             let dist = drive::distribute(&pinv, &xi0, &dir, &preload, &limit, &tau);
-            saturated += usize::from(dist.saturated > 0);
+            // Internal preload held: lambda never drops faster than the hold's time
+            // constant (it rises at once when a motor needs it).
+            let decay = (-(every as f64 * dt) / s.preload_hold).exp();
+            held_lambda = dist
+                .lambda
+                .max(held_lambda * decay + dist.lambda * (1.0 - decay));
+            let xi = &dist.xi + &xi0 * (held_lambda - dist.lambda);
+            saturated += usize::from((0..xi.len()).any(|k| dir[k] * xi[k] > limit[k]));
             for (k, m) in motors.iter().enumerate() {
-                applied[k] = m.applied(dist.xi[k]);
-                peak = peak.max(dist.xi[k].abs() / limit[k]);
+                applied[k] = m.applied(xi[k]);
+                peak = peak.max(xi[k].abs() / limit[k]);
             }
             let (dq, _, _) = s.trajectory.at(t);
             let error = (&q - (DVector::from_vec(q0.clone()) + dq)).amax();

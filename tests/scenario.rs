@@ -34,6 +34,7 @@ fn holding_the_design_posture_under_gravity_keeps_every_mesh_loaded() {
             control_period: 1e-3,
             gravity: Vector3::new(0.0, 0.0, -9.81),
             steps_per_period: 20.0,
+            preload_hold: 0.05,
         },
     );
     assert!(run.max_error < 1e-9, "{run:?}");
