@@ -81,7 +81,7 @@ pub struct TrackingRun {
 
 /// Run a tracking scenario on the mechanism, starting at rest at the design posture with
 /// every mesh at its static preload deflection.
-pub fn track(mech: &Mechanism, s: &Tracking) -> TrackingRun {
+pub fn track(mech: &Mechanism, s: &Tracking) -> Result<TrackingRun, Divergence> {
     let n = mech.arm.dof();
     let q0 = mech.posture.clone();
     let a = geartrain::structure_matrix(&mech.arm, &q0, &mech.train).expect("analysed train");
@@ -142,6 +142,7 @@ pub fn track(mech: &Mechanism, s: &Tracking) -> TrackingRun {
     for step in 0..steps {
         let t = step as f64 * dt;
         let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
+        check_finite(mech, t, &p, &v)?;
         if step % every == 0 {
             let (q, qd) = (p.rows(0, n).into_owned(), v.rows(0, n).into_owned());
             let tau = command(&q, &qd, t);
@@ -187,7 +188,7 @@ pub fn track(mech: &Mechanism, s: &Tracking) -> TrackingRun {
         simulation::apply_motor_torques(&mut world, &mech.train, &applied);
         world.step();
     }
-    TrackingRun {
+    Ok(TrackingRun {
         dt,
         torque_reversals,
         contact_losses: losses,
@@ -195,5 +196,68 @@ pub fn track(mech: &Mechanism, s: &Tracking) -> TrackingRun {
         max_error,
         saturated,
         peak_torque_fraction: peak,
+    })
+}
+
+/// A run that stopped because the simulation diverged.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Divergence {
+    /// Simulated time, s.
+    pub time: f64,
+    /// The first bad quantity.
+    pub quantity: String,
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the simulation diverged at t = {:.6} s: {}",
+            self.time, self.quantity
+        )
     }
+}
+
+/// Largest joint or gear rate still taken as physical, rad/s.
+const RATE_LIMIT: f64 = 1e5;
+
+/// Names the first coordinate whose angle is not finite or whose rate is not finite or
+/// beyond [`RATE_LIMIT`].
+fn check_finite(
+    mech: &Mechanism,
+    t: f64,
+    p: &DVector<f64>,
+    v: &DVector<f64>,
+) -> Result<(), Divergence> {
+    let names: Vec<String> = mech
+        .arm
+        .joints
+        .iter()
+        .map(|j| format!("joint `{}`", j.name))
+        .chain(
+            mech.train
+                .gears
+                .iter()
+                .filter(|g| !g.fixed)
+                .map(|g| format!("gear `{}`", g.name)),
+        )
+        .collect();
+    for (k, name) in names.iter().enumerate() {
+        if !p[k].is_finite() {
+            return Err(Divergence {
+                time: t,
+                quantity: format!("angle of {name} is {}", p[k]),
+            });
+        }
+        if !(v[k].abs() <= RATE_LIMIT) {
+            return Err(Divergence {
+                time: t,
+                quantity: format!(
+                    "rate of {name} is {:.3e} rad/s (limit {RATE_LIMIT:.0e})",
+                    v[k]
+                ),
+            });
+        }
+    }
+    Ok(())
 }
