@@ -75,11 +75,11 @@ fn simulation(c: &mut Criterion) {
     );
     c.bench_function("step x1000 with meshes, chen-yao-3dof", |b| {
         let mut world = rbr::simulation::World::new(&mech, &mech.posture, g, dt, 1);
-        let p0 = world.positions(&mech.train);
+        let p0 = world.positions();
         let drive = rbr::simulation::DriveTrain::new(&mech, &p0).expect("drive");
         b.iter(|| {
             for _ in 0..steps {
-                let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
+                let (p, v) = (world.positions(), world.velocities());
                 let loads = drive.loads(&p, &v);
                 world.reset_torques();
                 drive.apply(&mut world, &loads);

@@ -335,7 +335,6 @@ impl Builder<'_> {
         world: Isometry3<f64>,
         wheels: Vec<Wheel>,
     ) -> usize {
-        let (mass, inertia) = body_inertia(&wheels, self.s);
         let origin = Pose::from_isometry(&(self.posed.link_poses[bearing].inverse() * world));
         self.gears.push((
             Gear {
@@ -346,8 +345,9 @@ impl Builder<'_> {
                 origin,
                 fixed: false,
                 wheels,
-                mass,
-                inertia,
+                // Set by `layout` once every wheel of the body is placed.
+                mass: 0.0,
+                inertia: [0.0; 3],
             },
             world,
         ));

@@ -60,6 +60,26 @@ pub struct Tracking {
     pub preload_hold: f64,
 }
 
+impl Tracking {
+    /// A sinusoid about the design posture (amplitudes rad, frequencies Hz) for `duration`
+    /// s with the defaults: 5 Hz bandwidth, 1 kHz control, gravity 9.81 m/s^2 along -z,
+    /// 20 steps per period of the stiffest drive mode, 50 ms preload hold.
+    pub fn sinusoid(amplitude: Vec<f64>, frequency: Vec<f64>, duration: f64) -> Self {
+        Tracking {
+            trajectory: Sinusoid {
+                amplitude,
+                frequency,
+            },
+            duration,
+            bandwidth: 5.0,
+            control_period: 1e-3,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            steps_per_period: 20.0,
+            preload_hold: 0.05,
+        }
+    }
+}
+
 /// What a run measured.
 #[derive(Clone, Debug)]
 pub struct TrackingRun {
@@ -101,9 +121,7 @@ pub fn track(mech: &Mechanism, s: &Tracking) -> Result<TrackingRun, Divergence> 
             unidirectional: true,
         })
         .collect();
-    let probe = World::new(mech, &q0, s.gravity, 1e-5, 1);
-    let p0 = probe.positions(&mech.train);
-    let drive = DriveTrain::new(mech, &p0).expect("drive");
+    let drive = DriveTrain::new(mech, &simulation::design_positions(mech)).expect("drive");
     let omega = *drive.natural_frequencies(mech, &q0).last().expect("modes");
     let dt = 2.0 * std::f64::consts::PI / omega / s.steps_per_period;
     let wc = 2.0 * std::f64::consts::PI * s.bandwidth;
@@ -127,7 +145,7 @@ pub fn track(mech: &Mechanism, s: &Tracking) -> Result<TrackingRun, Divergence> 
         &simulation::static_mesh_forces(mech, xi_start.as_slice()),
     );
     let mut world = World::new(mech, &q0, s.gravity, dt, 1);
-    world.displace(&mech.train, &start);
+    world.displace(&start);
     let steps = (s.duration / dt).round() as usize;
     let every = ((s.control_period / dt).round() as usize).max(1);
     let meshes = mech.train.meshes.len();
@@ -141,7 +159,7 @@ pub fn track(mech: &Mechanism, s: &Tracking) -> Result<TrackingRun, Divergence> 
     let mut held_lambda = f64::NEG_INFINITY;
     for step in 0..steps {
         let t = step as f64 * dt;
-        let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
+        let (p, v) = (world.positions(), world.velocities());
         check_finite(mech, t, &p, &v)?;
         if step % every == 0 {
             let (q, qd) = (p.rows(0, n).into_owned(), v.rows(0, n).into_owned());
@@ -229,35 +247,28 @@ fn check_finite(
     p: &DVector<f64>,
     v: &DVector<f64>,
 ) -> Result<(), Divergence> {
-    let names: Vec<String> = mech
-        .arm
-        .joints
-        .iter()
-        .map(|j| format!("joint `{}`", j.name))
-        .chain(
-            mech.train
-                .gears
-                .iter()
-                .filter(|g| !g.fixed)
-                .map(|g| format!("gear `{}`", g.name)),
+    let bad = (0..p.len()).find(|&k| !p[k].is_finite() || !(v[k].abs() <= RATE_LIMIT));
+    let Some(k) = bad else { return Ok(()) };
+    let n = mech.arm.dof();
+    let name = if k < n {
+        format!("joint `{}`", mech.arm.joints[k].name)
+    } else {
+        let gear = mech
+            .train
+            .gears
+            .iter()
+            .filter(|g| !g.fixed)
+            .nth(k - n)
+            .expect("a coordinate per free gear");
+        format!("gear `{}`", gear.name)
+    };
+    let quantity = if !p[k].is_finite() {
+        format!("angle of {name} is {}", p[k])
+    } else {
+        format!(
+            "rate of {name} is {:.3e} rad/s (limit {RATE_LIMIT:.0e})",
+            v[k]
         )
-        .collect();
-    for (k, name) in names.iter().enumerate() {
-        if !p[k].is_finite() {
-            return Err(Divergence {
-                time: t,
-                quantity: format!("angle of {name} is {}", p[k]),
-            });
-        }
-        if !(v[k].abs() <= RATE_LIMIT) {
-            return Err(Divergence {
-                time: t,
-                quantity: format!(
-                    "rate of {name} is {:.3e} rad/s (limit {RATE_LIMIT:.0e})",
-                    v[k]
-                ),
-            });
-        }
-    }
-    Ok(())
+    };
+    Err(Divergence { time: t, quantity })
 }

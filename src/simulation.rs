@@ -19,11 +19,11 @@ pub struct World {
     pub links: Vec<RigidBodyHandle>,
     /// Gear bodies, in the gear train's order.
     pub gears: Vec<RigidBodyHandle>,
-    /// Multibody link of each primary link and gear. Gears borne by the fixed base hang
-    /// from fixed anchors of their own: separate one-DoF multibodies, which keeps rapier's
-    /// dense multibody mass matrix of the arm small.
-    link_ids: Vec<MultibodyLinkId>,
-    gear_ids: Vec<MultibodyLinkId>,
+    /// Multibody links of the generalized coordinates: links 1..=n (their joints), then
+    /// every free gear. Gears borne by the fixed base hang from fixed anchors of their own:
+    /// separate one-DoF multibodies, which keeps rapier's dense multibody mass matrix of the
+    /// arm small.
+    coords: Vec<MultibodyLinkId>,
 }
 
 fn vec3(v: &Vector3<f64>) -> Vector {
@@ -147,25 +147,28 @@ impl World {
         let id = |h: RigidBodyHandle, mj: &MultibodyJointSet| {
             *mj.rigid_body_link(h).expect("in the multibody")
         };
-        let link_ids = links
+        let link_ids: Vec<MultibodyLinkId> = links
             .iter()
             .map(|&h| id(h, &physics.multibody_joints))
             .collect();
-        let gear_ids = gears
+        let free_gears = mech
+            .train
+            .gears
             .iter()
-            .map(|&h| id(h, &physics.multibody_joints))
-            .collect();
+            .zip(&gears)
+            .filter(|(g, _)| !g.fixed)
+            .map(|(_, &h)| id(h, &physics.multibody_joints));
+        let coords = link_ids[1..].iter().copied().chain(free_gears).collect();
         let mut world = World {
             physics,
             links,
             gears,
-            link_ids,
-            gear_ids,
+            coords,
         };
         // Start at posture q: rapier's joint coordinates start at zero (the URDF's zero).
-        let mut dp = DVector::zeros(world.coordinate_links(&mech.train).len());
+        let mut dp = DVector::zeros(world.coords.len());
         dp.rows_mut(0, q.len()).copy_from_slice(q);
-        world.displace(&mech.train, &dp);
+        world.displace(&dp);
         world.set_damping(mech);
         world
     }
@@ -186,23 +189,12 @@ impl World {
         (own.as_ptr() as usize - all.as_ptr() as usize) / std::mem::size_of::<f64>()
     }
 
-    /// Multibody links of the generalized coordinates: links 1..=n (their joints), then
-    /// every free gear.
-    fn coordinate_links(&self, train: &GearTrain) -> Vec<MultibodyLinkId> {
-        let gears = train
-            .gears
-            .iter()
-            .zip(&self.gear_ids)
-            .filter(|(g, _)| !g.fixed)
-            .map(|(_, &id)| id);
-        self.link_ids[1..].iter().copied().chain(gears).collect()
-    }
-
     /// Generalized velocities (rad/s): primary joints, then free gears.
-    pub fn velocities(&self, train: &GearTrain) -> DVector<f64> {
+    pub fn velocities(&self) -> DVector<f64> {
         DVector::from_vec(
-            self.coordinate_links(train)
-                .into_iter()
+            self.coords
+                .iter()
+                .copied()
                 .map(|l| {
                     let mb = self.multibody(l);
                     mb.joint_velocity(mb.link(l.id).expect("link"))[0]
@@ -237,7 +229,7 @@ impl World {
 
     /// The URDF's joint damping on the primary joints, zero on gears.
     fn set_damping(&mut self, mech: &Mechanism) {
-        let coords = self.coordinate_links(&mech.train);
+        let coords = self.coords.clone();
         let dofs: Vec<usize> = coords.iter().map(|&l| self.dof_of(l)).collect();
         for l in &coords {
             let mb = self
@@ -261,20 +253,15 @@ impl World {
 impl World {
     /// Generalized positions (rad): primary joint angles, then free gears' angles
     /// relative to their bearing links.
-    pub fn positions(&self, train: &GearTrain) -> DVector<f64> {
+    pub fn positions(&self) -> DVector<f64> {
         let angle =
             |l: MultibodyLinkId| self.multibody(l).link(l.id).expect("link").joint().coords()[3];
-        DVector::from_vec(
-            self.coordinate_links(train)
-                .into_iter()
-                .map(angle)
-                .collect(),
-        )
+        DVector::from_vec(self.coords.iter().copied().map(angle).collect())
     }
 
     /// Set the generalized velocities (rad/s, order of [`Self::positions`]).
-    pub fn set_velocities(&mut self, train: &GearTrain, v: &DVector<f64>) {
-        for (k, l) in self.coordinate_links(train).into_iter().enumerate() {
+    pub fn set_velocities(&mut self, v: &DVector<f64>) {
+        for (k, l) in self.coords.iter().copied().enumerate() {
             let dof = self.dof_of(l);
             let mb = self
                 .physics
@@ -284,6 +271,16 @@ impl World {
             mb.generalized_velocity_mut()[dof] = v[k];
         }
     }
+}
+
+/// Generalized positions of a freshly built [`World`]: the design posture, every free gear
+/// at its laid-out angle (rad).
+pub fn design_positions(mech: &Mechanism) -> DVector<f64> {
+    let free = mech.train.gears.iter().filter(|g| !g.fixed).count();
+    let mut p = DVector::zeros(mech.arm.dof() + free);
+    p.rows_mut(0, mech.posture.len())
+        .copy_from_slice(&mech.posture);
+    p
 }
 
 /// Joint-space mass matrix of the whole tree at joint angles q: primary joints, then every
@@ -517,9 +514,9 @@ pub fn gravity_torques(mech: &Mechanism, q: &[f64], g: &Vector3<f64>) -> DVector
 
 impl World {
     /// Displace the generalized positions by `dp` (order of [`Self::positions`], rad).
-    pub fn displace(&mut self, train: &GearTrain, dp: &DVector<f64>) {
+    pub fn displace(&mut self, dp: &DVector<f64>) {
         let mut by_multibody: Vec<(MultibodyIndex, Vec<f64>)> = Vec::new();
-        for (k, l) in self.coordinate_links(train).into_iter().enumerate() {
+        for (k, l) in self.coords.iter().copied().enumerate() {
             let dof = self.dof_of(l);
             let size = self.multibody(l).ndofs();
             let entry = match by_multibody.iter().position(|(m, _)| *m == l.multibody) {

@@ -7,19 +7,13 @@ use rand_chacha::ChaCha8Rng;
 use rbr::arm::{self, PrimaryArm};
 use std::path::Path;
 
+mod common;
+use common::model;
+
 fn arm(name: &str) -> PrimaryArm {
     arm::load_urdf(
         &Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("arms")
-            .join(name),
-    )
-    .unwrap()
-}
-
-fn model(name: &str) -> rbr::model::Model {
-    rbr::model::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("models")
             .join(name),
     )
     .unwrap()
@@ -109,14 +103,14 @@ fn chen_yao_arm_reproduces_eq32() {
         "joints 2, 3 horizontal"
     );
     // The URDF model designs the same mechanism as the model giving Eq. (32) directly.
-    let from_urdf = rbr::design::design(&model("chen-yao-3dof.toml")).unwrap();
-    let given = rbr::design::design(&model("chen-yao-3dof-mp.toml")).unwrap();
+    let from_urdf = rbr::design::design(&model("chen-yao-3dof")).unwrap();
+    let given = rbr::design::design(&model("chen-yao-3dof-mp")).unwrap();
     assert!((from_urdf.a() - given.a()).amax() < 1e-9 * given.a().amax());
 }
 
 #[test]
 fn articulated_arm_has_a_different_zero_pattern_and_gets_its_own_structure() {
-    let m = model("articulated-3dof.toml");
+    let m = model("articulated-3dof");
     assert_eq!(m.m_p[(0, 1)], 0.0);
     assert_eq!(m.m_p[(0, 2)], 0.0);
     assert!(m.m_p[(1, 2)].abs() > 1e-3);

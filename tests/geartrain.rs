@@ -4,28 +4,15 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 use rbr::geartrain::{self, GearRole, WheelKind};
-use rbr::mechanism::{self, Mechanism};
+use rbr::mechanism;
 use rbr::teeth::{self, ToothLimits};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::mechanism_of;
+
 const MODELS: [&str; 3] = ["chen-yao-3dof", "planar-2dof", "articulated-3dof"];
-
-fn model(name: &str) -> rbr::model::Model {
-    rbr::model::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("models")
-            .join(format!("{name}.toml")),
-    )
-    .unwrap()
-}
-
-fn mechanism_of(name: &str) -> (rbr::model::Model, rbr::design::Design, Mechanism) {
-    let m = model(name);
-    let d = rbr::design::design(&m).unwrap();
-    let mech = Mechanism::from_design(&m, &d).unwrap();
-    (m, d, mech)
-}
 
 #[test]
 fn tooth_numbers_meet_ratios_within_limits() {

@@ -1,20 +1,8 @@
 //! Tracking runs in rapier with the RBR torque distribution.
 
-use nalgebra::Vector3;
-use rbr::mechanism::Mechanism;
-use rbr::scenario::{self, Sinusoid, Tracking};
-use std::path::Path;
-
-fn mechanism(name: &str) -> Mechanism {
-    let m = rbr::model::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("models")
-            .join(format!("{name}.toml")),
-    )
-    .unwrap();
-    let d = rbr::design::design(&m).unwrap();
-    Mechanism::from_design(&m, &d).unwrap()
-}
+use rbr::scenario::{self, Tracking};
+mod common;
+use common::mechanism;
 
 #[test]
 fn holding_the_design_posture_under_gravity_keeps_every_mesh_loaded() {
@@ -24,18 +12,7 @@ fn holding_the_design_posture_under_gravity_keeps_every_mesh_loaded() {
     let mech = mechanism("planar-2dof");
     let run = scenario::track(
         &mech,
-        &Tracking {
-            trajectory: Sinusoid {
-                amplitude: vec![0.0, 0.0],
-                frequency: vec![3.0, 2.5],
-            },
-            duration: 0.2,
-            bandwidth: 5.0,
-            control_period: 1e-3,
-            gravity: Vector3::new(0.0, 0.0, -9.81),
-            steps_per_period: 20.0,
-            preload_hold: 0.05,
-        },
+        &Tracking::sinusoid(vec![0.0, 0.0], vec![3.0, 2.5], 0.2),
     )
     .unwrap();
     assert!(run.max_error < 1e-9, "{run:?}");
@@ -49,24 +26,13 @@ fn holding_the_design_posture_under_gravity_keeps_every_mesh_loaded() {
 
 #[test]
 fn a_diverging_run_stops_naming_the_time_and_the_quantity() {
-    // Two steps per period of the stiffest mesh mode: explicit integration blows up.
+    // One step per period of the stiffest mesh mode: explicit integration blows up.
     let mech = mechanism("planar-2dof");
-    let err = scenario::track(
-        &mech,
-        &Tracking {
-            trajectory: Sinusoid {
-                amplitude: vec![0.1, 0.1],
-                frequency: vec![3.0, 2.5],
-            },
-            duration: 0.05,
-            bandwidth: 5.0,
-            control_period: 1e-3,
-            gravity: Vector3::new(0.0, 0.0, -9.81),
-            steps_per_period: 1.0,
-            preload_hold: 0.05,
-        },
-    )
-    .unwrap_err();
+    let tracking = Tracking {
+        steps_per_period: 1.0,
+        ..Tracking::sinusoid(vec![0.1, 0.1], vec![3.0, 2.5], 0.05)
+    };
+    let err = scenario::track(&mech, &tracking).unwrap_err();
     let text = err.to_string();
     eprintln!("{text}");
     assert!(

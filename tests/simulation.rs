@@ -6,20 +6,9 @@
 use nalgebra::{DVector, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rbr::mechanism::Mechanism;
 use rbr::simulation::World;
-use std::path::Path;
-
-fn mechanism(name: &str) -> Mechanism {
-    let m = rbr::model::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("models")
-            .join(format!("{name}.toml")),
-    )
-    .unwrap();
-    let d = rbr::design::design(&m).unwrap();
-    Mechanism::from_design(&m, &d).unwrap()
-}
+mod common;
+use common::mechanism;
 
 #[test]
 fn rapier_multibody_accelerates_as_the_mechanism_mass_matrix_says() {
@@ -51,7 +40,7 @@ fn rapier_multibody_accelerates_as_the_mechanism_mass_matrix_says() {
             world.add_torque(world.links[gear.bearing], &(-t));
         }
         world.step();
-        let v = world.velocities(&mech.train);
+        let v = world.velocities();
         let expect = rbr::simulation::full_mass_matrix(&mech, &q)
             .lu()
             .solve(&tau)
@@ -70,7 +59,7 @@ fn rapier_multibody_accelerates_as_the_mechanism_mass_matrix_says() {
 fn positions_start_at_the_design_posture() {
     let mech = mechanism("chen-yao-3dof");
     let world = World::new(&mech, &mech.posture, Vector3::zeros(), 1e-4, 1);
-    let p = world.positions(&mech.train);
+    let p = world.positions();
     for (j, q) in mech.posture.iter().enumerate() {
         assert!((p[j] - q).abs() < 1e-12, "joint {}: {} vs {q}", j + 1, p[j]);
     }
@@ -90,13 +79,13 @@ fn meshes_conserve_energy_without_damping() {
     }
     let dt = 2e-6;
     let mut world = World::new(&mech, &mech.posture, Vector3::zeros(), dt, 1);
-    let p0 = world.positions(&mech.train);
+    let p0 = world.positions();
     let drive = rbr::simulation::DriveTrain::new(&mech, &p0).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let v0 = DVector::from_iterator(p0.len(), (0..p0.len()).map(|_| rng.random_range(-0.5..0.5)));
-    world.set_velocities(&mech.train, &v0);
+    world.set_velocities(&v0);
     let energy = |world: &World| {
-        let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
+        let (p, v) = (world.positions(), world.velocities());
         let theta: Vec<f64> = p.iter().take(mech.arm.dof()).copied().collect();
         let m = rbr::simulation::full_mass_matrix(&mech, &theta);
         0.5 * (v.transpose() * m * &v)[0] + drive.energy(&p)
@@ -104,7 +93,7 @@ fn meshes_conserve_energy_without_damping() {
     let e0 = energy(&world);
     let mut contacts = 0;
     for _ in 0..20_000 {
-        let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
+        let (p, v) = (world.positions(), world.velocities());
         let loads = drive.loads(&p, &v);
         contacts += loads.iter().filter(|l| l.force != 0.0).count();
         world.reset_torques();
@@ -135,39 +124,31 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
         let n = mech.arm.dof();
         let q = mech.posture.clone();
         let g = Vector3::new(0.0, 0.0, -9.81);
-        let probe_world = World::new(&mech, &q, g, 1e-4, 1);
-        let p0 = probe_world.positions(&mech.train);
-        let drive = rbr::simulation::DriveTrain::new(&mech, &p0).unwrap();
+        let drive =
+            rbr::simulation::DriveTrain::new(&mech, &rbr::simulation::design_positions(&mech))
+                .unwrap();
         // 20 steps per period of the stiffest mode of the drive.
         let omega = *drive.natural_frequencies(&mech, &q).last().unwrap();
         let dt = 2.0 * std::f64::consts::PI / omega / 20.0;
         let a = rbr::geartrain::structure_matrix(&mech.arm, &q, &mech.train).unwrap();
         let pinv = a.clone().pseudo_inverse(1e-12).unwrap();
-        let dir: Vec<f64> = mech
-            .train
-            .motors
-            .iter()
-            .map(|m| f64::from(m.direction))
-            .collect();
-        let xi0 = rbr::design::null_vector(
-            &a,
-            &mech
-                .train
-                .motors
-                .iter()
-                .map(|m| m.direction)
-                .collect::<Vec<_>>(),
+        let direction: Vec<i8> = mech.train.motors.iter().map(|m| m.direction).collect();
+        let dir: Vec<f64> = direction.iter().map(|&d| f64::from(d)).collect();
+        let xi0 = rbr::design::null_vector(&a, &direction);
+        // Holding torques for gravity with the smallest preload of 0.05 N m on every motor.
+        let holding = rbr::drive::distribute(
+            &pinv,
+            &xi0,
+            &dir,
+            &vec![0.05; n + 1],
+            &vec![1.0; n + 1],
+            &(-rbr::simulation::gravity_torques(&mech, &q, &g)),
         );
-        let hold = &pinv * (-rbr::simulation::gravity_torques(&mech, &q, &g));
-        let preload = 0.05;
-        let lambda = (0..n + 1)
-            .map(|k| (preload - dir[k] * hold[k]) / (dir[k] * xi0[k]))
-            .fold(f64::NEG_INFINITY, f64::max);
+        let (xi_base, lambda) = (holding.xi, holding.lambda);
         let xi_probe = DVector::from_iterator(
             n + 1,
             [0.004, -0.003, -0.004, 0.003].into_iter().take(n + 1),
         );
-        let xi_base = &hold + &xi0 * lambda;
         let xi = &xi_base + &xi_probe;
         assert!(
             (0..n + 1).all(|k| dir[k] * xi[k] > 0.0 && dir[k] * xi_base[k] > 0.0),
@@ -190,11 +171,11 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
         let start = rbr::simulation::preload_displacement(&mech, &start_forces);
         let run = |probe: &DVector<f64>| -> Vec<DVector<f64>> {
             let mut world = World::new(&mech, &q, g, dt, 1);
-            world.displace(&mech.train, &start);
+            world.displace(&start);
             let steps = (0.05 / dt) as usize;
             let mut out = Vec::with_capacity(steps);
             for _ in 0..steps {
-                let (p, v) = (world.positions(&mech.train), world.velocities(&mech.train));
+                let (p, v) = (world.positions(), world.velocities());
                 let loads = drive.loads(&p, &v);
                 world.reset_torques();
                 drive.apply(&mut world, &loads);
@@ -204,7 +185,7 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
                     + probe * ramp(out.len() as f64 * dt);
                 rbr::simulation::apply_motor_torques(&mut world, &mech.train, torques.as_slice());
                 world.step();
-                out.push(world.positions(&mech.train).rows(0, n).into_owned());
+                out.push(world.positions().rows(0, n).into_owned());
             }
             out
         };
@@ -258,7 +239,7 @@ fn drive_modes_have_n_free_motions_and_bound_the_time_step() {
     for name in ["planar-2dof", "chen-yao-3dof"] {
         let mech = mechanism(name);
         let world = World::new(&mech, &mech.posture, Vector3::zeros(), 1e-5, 1);
-        let p0 = world.positions(&mech.train);
+        let p0 = world.positions();
         let drive = rbr::simulation::DriveTrain::new(&mech, &p0).unwrap();
         let w = drive.natural_frequencies(&mech, &mech.posture);
         let n = mech.arm.dof();

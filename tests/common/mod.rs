@@ -1,0 +1,30 @@
+//! Shipped models for the integration tests.
+#![allow(dead_code)] // each test crate uses part of it
+
+use rbr::design::Design;
+use rbr::mechanism::Mechanism;
+use rbr::model::Model;
+use std::path::Path;
+
+/// `models/<name>.toml`, validated.
+pub fn model(name: &str) -> Model {
+    rbr::model::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(format!("{name}.toml")),
+    )
+    .unwrap()
+}
+
+/// The model, its design and its mechanism (gear train laid out).
+pub fn mechanism_of(name: &str) -> (Model, Design, Mechanism) {
+    let m = model(name);
+    let d = rbr::design::design(&m).unwrap();
+    let mech = Mechanism::from_design(&m, &d).unwrap();
+    (m, d, mech)
+}
+
+/// Only the mechanism of `models/<name>.toml`.
+pub fn mechanism(name: &str) -> Mechanism {
+    mechanism_of(name).2
+}
