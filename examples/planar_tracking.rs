@@ -1,36 +1,37 @@
-//! A first tracking run on the planar 2R model: 0.02 rad at 3 and 2.5 Hz for 0.2 s with the
-//! default controller; prints what every mesh saw (contact losses, force reversals).
-//! `cargo run --release --example planar_tracking`
+//! A tracking run on a shipped model (default: planar-2dof): prints the drive's modes and
+//! what every mesh saw (contact losses, force reversals, smallest force).
+//! `cargo run --release --example planar_tracking [MODEL] [AMPLITUDE] [DURATION]`
 
 use rbr::mechanism::Mechanism;
-use rbr::scenario::{self, Tracking};
+use rbr::scenario::{self, Allocation, Conditions, Prepared, Sinusoid};
 use std::path::Path;
 
 fn main() {
-    let model =
-        rbr::model::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("models/planar-2dof.toml"))
-            .expect("shipped model");
+    let args: Vec<String> = std::env::args().collect();
+    let name = args.get(1).map_or("planar-2dof", String::as_str);
+    let amp: f64 = args.get(2).map_or(0.05, |a| a.parse().unwrap());
+    let duration: f64 = args.get(3).map_or(0.3, |a| a.parse().unwrap());
+    let base: f64 = args.get(4).map_or(5.0, |a| a.parse().unwrap());
+    let model = rbr::model::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/{name}.toml")))
+        .expect("shipped model");
     let design = rbr::design::design(&model).expect("design");
     let mech = Mechanism::from_design(&model, &design).expect("layout");
-    let run = scenario::track(
-        &mech,
-        &Tracking::sinusoid(vec![0.02, 0.02], vec![3.0, 2.5], 0.2),
-    )
-    .expect("a stable run");
+    let prepared = Prepared::new(&mech, &Conditions::default());
+    println!("geometric {:?}, simulated {:?}, dt {:.3e}", prepared.geometric, prepared.simulated, prepared.dt);
+    let n = mech.arm.dof();
+    let traj = Sinusoid { amplitude: vec![amp; n], frequency: (0..n).map(|j| base * (1.0 + 0.2 * j as f64)).collect(), ramp: 0.05 };
+    let t0 = std::time::Instant::now();
+    let run = scenario::track(&prepared, traj, Allocation::Redundant, duration).expect("a stable run");
+    println!("wall {:?}", t0.elapsed());
     println!(
-        "time step {:.3e} s, largest tracking error {:.3e} rad, peak motor command {:.3} of its limit",
-        run.dt, run.max_error, run.peak_torque_fraction
+        "largest tracking error {:.3e} rad (rms {:.3e}), peak motor command {:.3} of its limit",
+        run.max_error, run.rms_error, run.peak_torque_fraction
     );
     println!("joint torque reversals: {:?}", run.torque_reversals);
-    for (m, (losses, reversals)) in mech
-        .train
-        .meshes
-        .iter()
-        .zip(run.contact_losses.iter().zip(&run.force_reversals))
-    {
+    for (i, m) in mech.train.meshes.iter().enumerate() {
         println!(
-            "{:<40} contact losses {losses:>4}  force reversals {reversals:>4}",
-            m.name
+            "{:<40} contact losses {:>4}  force reversals {:>4} min force {:.3} N",
+            m.name, run.contact_losses[i], run.force_reversals[i], run.min_force[i]
         );
     }
 }

@@ -231,6 +231,48 @@ pub struct GearTrain {
     pub motors: Vec<Motor>,
 }
 
+impl GearTrain {
+    /// The two gears' axial inertias reduced to a mesh's line of action, kg:
+    /// `1 / (r_a^2 / J_a + r_b^2 / J_b)` (r: pitch radii of the meshing wheels).
+    pub fn mesh_inertia(&self, m: &GearMesh) -> f64 {
+        let (ga, gb) = (&self.gears[m.a.0], &self.gears[m.b.0]);
+        let ra = ga.wheels[m.a.1].pitch_radius();
+        let rb = gb.wheels[m.b.1].pitch_radius();
+        1.0 / (ra * ra / ga.inertia[2] + rb * rb / gb.inertia[2])
+    }
+
+    /// The train without transmission line `line` (1-based): its gears, meshes and motor
+    /// removed, indices renumbered, lines kept as named.
+    pub fn without_line(&self, line: usize) -> GearTrain {
+        let keep: Vec<usize> = (0..self.gears.len())
+            .filter(|&g| self.gears[g].line != line)
+            .collect();
+        let index = |g: usize| keep.iter().position(|&k| k == g).expect("kept gear");
+        GearTrain {
+            gears: keep.iter().map(|&g| self.gears[g].clone()).collect(),
+            meshes: self
+                .meshes
+                .iter()
+                .filter(|m| m.line != line)
+                .map(|m| GearMesh {
+                    a: (index(m.a.0), m.a.1),
+                    b: (index(m.b.0), m.b.1),
+                    ..m.clone()
+                })
+                .collect(),
+            motors: self
+                .motors
+                .iter()
+                .filter(|m| m.line != line)
+                .map(|m| Motor {
+                    rotor: index(m.rotor),
+                    ..m.clone()
+                })
+                .collect(),
+        }
+    }
+}
+
 /// A ratio the layout cannot realize.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LayoutError {

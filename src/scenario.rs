@@ -1,220 +1,725 @@
-//! Simulated runs of a mechanism: trajectory tracking with the RBR torque distribution,
-//! and what every mesh saw.
+//! Simulated runs of a mechanism in rapier: the drive prepared for simulation (mesh
+//! stiffness, time step), trajectory tracking with the RBR torque distribution (or a
+//! conventional one), and the probes that measure the structure matrix and the
+//! acceleration map.
 //!
-//! Controller: computed torque with the rigid-mesh model `M_tot = M_p + secondary links`
-//! and gravity, plus PD, at the control rate; joint torques are distributed over the
-//! motors by `xi = A^+ tau + lambda xi_0` (smallest preload-respecting lambda, held so that
-//! it falls no faster than `preload_hold`: abrupt drops of the lines' internal preload ring
-//! the drive); each motor applies only its own direction, clamped to its limit.
+//! Controller (every `control_period`): computed torque with the rigid-mesh model
+//! `M_tot = M_p + secondary links` and gravity, plus PD on the joint angles; joint torques
+//! `tau` are distributed over the motors by `xi = A^+ tau + lambda xi_0` with the smallest
+//! lambda that keeps every motor at or above its preload in its own direction *and* every
+//! mesh of its line loaded by at least that preload after the line's gears have taken the
+//! torque for their own acceleration (gear-inertia feedforward). Lambda may fall no faster
+//! than the `preload_hold` time constant (abrupt drops of the internal preload ring the
+//! drive). Each motor applies only its own direction, clamped to its limit.
 
-use crate::drive::{self, Flank, MotorElement};
+use crate::drive::{self, Flank, MeshLoad, MotorElement};
 use crate::geartrain;
 use crate::mechanism::Mechanism;
 use crate::simulation::{self, DriveTrain, World};
 use nalgebra::{DMatrix, DVector, Vector3};
+use serde::Serialize;
+use std::f64::consts::PI;
 
-/// A smooth trajectory about the design posture: `q_j(t) = q*_j + a_j sin(2 pi f_j t)`.
+/// Conditions every run of a mechanism shares.
 #[derive(Clone, Debug)]
-pub struct Sinusoid {
-    /// Amplitudes, rad.
-    pub amplitude: Vec<f64>,
-    /// Frequencies, Hz.
-    pub frequency: Vec<f64>,
-}
-
-impl Sinusoid {
-    /// Offset from the design posture, rate and acceleration at time t (s).
-    pub fn at(&self, t: f64) -> (DVector<f64>, DVector<f64>, DVector<f64>) {
-        let n = self.amplitude.len();
-        let w: Vec<f64> = self
-            .frequency
-            .iter()
-            .map(|f| 2.0 * std::f64::consts::PI * f)
-            .collect();
-        (
-            DVector::from_fn(n, |j, _| self.amplitude[j] * (w[j] * t).sin()),
-            DVector::from_fn(n, |j, _| self.amplitude[j] * w[j] * (w[j] * t).cos()),
-            DVector::from_fn(n, |j, _| {
-                -self.amplitude[j] * w[j] * w[j] * (w[j] * t).sin()
-            }),
-        )
-    }
-}
-
-/// Settings of a tracking run.
-#[derive(Clone, Debug)]
-pub struct Tracking {
-    /// Desired motion.
-    pub trajectory: Sinusoid,
-    /// Duration, s.
-    pub duration: f64,
+pub struct Conditions {
+    /// Gravity, m/s^2 (world; joint 1 of the shipped arms is vertical).
+    pub gravity: Vector3<f64>,
     /// Closed-loop bandwidth of the PD part, Hz.
     pub bandwidth: f64,
     /// Controller period, s.
     pub control_period: f64,
-    /// Gravity, m/s^2 (world).
-    pub gravity: Vector3<f64>,
-    /// Steps per period of the drive's stiffest mode.
+    /// Time steps per period of the drive's stiffest mode.
     pub steps_per_period: f64,
+    /// The lowest mesh mode is kept at least this many times the bandwidth when meshes
+    /// are softened for speed.
+    pub mode_margin: f64,
     /// Time constant (s) over which the null-space preload multiplier may fall.
     pub preload_hold: f64,
 }
 
-impl Tracking {
-    /// A sinusoid about the design posture (amplitudes rad, frequencies Hz) for `duration`
-    /// s with the defaults: 5 Hz bandwidth, 1 kHz control, gravity 9.81 m/s^2 along -z,
-    /// 20 steps per period of the stiffest drive mode, 50 ms preload hold.
-    pub fn sinusoid(amplitude: Vec<f64>, frequency: Vec<f64>, duration: f64) -> Self {
-        Tracking {
-            trajectory: Sinusoid {
-                amplitude,
-                frequency,
-            },
-            duration,
-            bandwidth: 5.0,
-            control_period: 1e-3,
+impl Default for Conditions {
+    /// Gravity 9.81 m/s^2 along -z, 5 Hz bandwidth, 5 kHz control, 20 steps per stiffest
+    /// period, lowest mesh mode >= 10 x bandwidth, 50 ms preload hold.
+    fn default() -> Self {
+        Conditions {
             gravity: Vector3::new(0.0, 0.0, -9.81),
+            bandwidth: 5.0,
+            control_period: 2e-4,
             steps_per_period: 20.0,
+            mode_margin: 10.0,
             preload_hold: 0.05,
         }
     }
 }
 
-/// What a run measured.
+/// Lowest and highest mesh mode of a drive, every mesh in contact, at the design posture.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Modes {
+    /// Hz.
+    pub lowest: f64,
+    /// Hz.
+    pub stiffest: f64,
+}
+
+/// The drive's mesh modes (Hz) at the design posture (the arm's n free motions left out).
+pub fn mesh_modes(mech: &Mechanism) -> Modes {
+    let drive = DriveTrain::new(mech, &simulation::design_positions(mech)).expect("analysed train");
+    let w = drive.natural_frequencies(mech, &mech.posture);
+    let n = mech.arm.dof();
+    Modes {
+        lowest: w[n.min(w.len() - 1)] / (2.0 * PI),
+        stiffest: w[w.len() - 1] / (2.0 * PI),
+    }
+}
+
+/// A mechanism ready to simulate: meshes as stiff as their geometry says, or softened so
+/// that no mesh's own frequency `sqrt(c / m_eff)` exceeds a cap, the cap chosen so that
+/// the lowest mesh mode sits at `mode_margin x bandwidth`; the time step from the
+/// stiffest remaining mode.
 #[derive(Clone, Debug)]
-pub struct TrackingRun {
+pub struct Prepared {
+    /// The mechanism as simulated (mesh stiffnesses possibly softened).
+    pub mech: Mechanism,
+    /// Mesh modes with the geometric stiffness.
+    pub geometric: Modes,
+    /// Mesh modes as simulated.
+    pub simulated: Modes,
+    /// Cap on each mesh's own frequency (rad/s), if softened.
+    pub frequency_cap: Option<f64>,
     /// Time step, s.
     pub dt: f64,
-    /// Sign reversals of each joint's commanded resultant torque.
+    /// Shared conditions.
+    pub conditions: Conditions,
+}
+
+/// The mechanism with every mesh's stiffness capped at `cap^2 m_eff` (cap in rad/s).
+fn capped(mech: &Mechanism, cap: f64) -> Mechanism {
+    let mut out = mech.clone();
+    let train = mech.train.clone();
+    for m in &mut out.train.meshes {
+        m.stiffness = m.stiffness.min(cap * cap * train.mesh_inertia(m));
+    }
+    out
+}
+
+impl Prepared {
+    /// Prepare a mechanism: soften (only if its lowest mesh mode is above the margin) and
+    /// choose dt.
+    pub fn new(mech: &Mechanism, conditions: &Conditions) -> Prepared {
+        let geometric = mesh_modes(mech);
+        let target = conditions.mode_margin * conditions.bandwidth;
+        let cap = (geometric.lowest > target).then(|| {
+            // The lowest mode rises with the cap: bisect on log(cap).
+            let (mut lo, mut hi) = (target * 2.0 * PI, geometric.stiffest * 2.0 * PI * 2.0);
+            for _ in 0..40 {
+                let mid = (lo * hi).sqrt();
+                if mesh_modes(&capped(mech, mid)).lowest < target {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            hi
+        });
+        Self::with_cap(mech, conditions, cap, geometric)
+    }
+
+    /// Prepare a mechanism with the same mesh softening as `reference` (for comparisons
+    /// on equal terms).
+    pub fn like(mech: &Mechanism, reference: &Prepared) -> Prepared {
+        Self::with_cap(
+            mech,
+            &reference.conditions,
+            reference.frequency_cap,
+            mesh_modes(mech),
+        )
+    }
+
+    fn with_cap(
+        mech: &Mechanism,
+        conditions: &Conditions,
+        cap: Option<f64>,
+        geometric: Modes,
+    ) -> Prepared {
+        let mech = cap.map_or_else(|| mech.clone(), |c| capped(mech, c));
+        let simulated = mesh_modes(&mech);
+        Prepared {
+            dt: 1.0 / simulated.stiffest / conditions.steps_per_period,
+            mech,
+            geometric,
+            simulated,
+            frequency_cap: cap,
+            conditions: conditions.clone(),
+        }
+    }
+}
+
+/// The conventional baseline of an RBR mechanism: the same arm and gear train with one
+/// transmission line removed, the one whose removal leaves the best-conditioned n x n
+/// structure matrix (largest smallest-to-largest singular value ratio). Returns the
+/// mechanism and the removed line (1-based).
+pub fn conventional(mech: &Mechanism) -> (Mechanism, usize) {
+    let a = geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train).expect("analysed train");
+    let conditioning = |k: usize| {
+        let cols: Vec<usize> = (0..a.ncols()).filter(|&c| c != k).collect();
+        let s = a.select_columns(&cols).singular_values();
+        s.min() / s.max()
+    };
+    let k = (0..a.ncols())
+        .max_by(|&x, &y| conditioning(x).total_cmp(&conditioning(y)))
+        .expect("motors");
+    let line = mech.train.motors[k].line;
+    let mut out = mech.clone();
+    out.train = mech.train.without_line(line);
+    (out, line)
+}
+
+/// A smooth trajectory about the design posture, starting at rest:
+/// `q_j(t) = q*_j + a_j h(t) sin(2 pi f_j t)`, `h` a quintic ramp from 0 to 1 over `ramp` s.
+#[derive(Clone, Debug, Serialize)]
+pub struct Sinusoid {
+    /// Amplitudes, rad.
+    pub amplitude: Vec<f64>,
+    /// Frequencies, Hz.
+    pub frequency: Vec<f64>,
+    /// Ramp-in time, s.
+    pub ramp: f64,
+}
+
+impl Sinusoid {
+    /// No motion: hold the design posture.
+    pub fn hold(n: usize) -> Self {
+        Sinusoid {
+            amplitude: vec![0.0; n],
+            frequency: vec![1.0; n],
+            ramp: 0.0,
+        }
+    }
+
+    /// Offset from the design posture (rad), rate and acceleration at time t (s).
+    pub fn at(&self, t: f64) -> (DVector<f64>, DVector<f64>, DVector<f64>) {
+        let (h, h1, h2) = if t >= self.ramp {
+            (1.0, 0.0, 0.0)
+        } else {
+            let x = t / self.ramp;
+            let r = self.ramp;
+            (
+                x * x * x * (10.0 - 15.0 * x + 6.0 * x * x),
+                30.0 * x * x * (1.0 - x) * (1.0 - x) / r,
+                60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / (r * r),
+            )
+        };
+        let n = self.amplitude.len();
+        let mut q = DVector::zeros(n);
+        let mut v = DVector::zeros(n);
+        let mut a = DVector::zeros(n);
+        for j in 0..n {
+            let w = 2.0 * PI * self.frequency[j];
+            let (s, c) = (w * t).sin_cos();
+            let amp = self.amplitude[j];
+            q[j] = amp * h * s;
+            v[j] = amp * (h1 * s + h * w * c);
+            a[j] = amp * (h2 * s + 2.0 * h1 * w * c - h * w * w * s);
+        }
+        (q, v, a)
+    }
+}
+
+/// How the controller shares joint torques among the motors.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum Allocation {
+    /// n+1 one-way motors, null-space preload (RBR).
+    Redundant,
+    /// n two-way motors, `xi = A^-1 tau` (conventional drive).
+    Conventional,
+}
+
+/// The controller's state and fixed data.
+#[derive(Clone, Debug)]
+struct Controller {
+    a: DMatrix<f64>,
+    pinv: DMatrix<f64>,
+    xi0: DVector<f64>,
+    dir: Vec<f64>,
+    preload: Vec<f64>,
+    limit: Vec<f64>,
+    allocation: Allocation,
+    /// A failed motor: zero torque; the others share the joint torques two-way.
+    failed: Option<usize>,
+    held_lambda: f64,
+    kp: f64,
+    kd: f64,
+    /// Per mesh: static force per unit torque of its line's motor, N per N m.
+    unit_force: Vec<f64>,
+    /// Generalized-coordinate index of each rotor (its angle relative to its stator).
+    rotor_coord: Vec<usize>,
+    /// Joint rates from rotor rates, `(A^T)^+` (only working motors).
+    rate_map: DMatrix<f64>,
+}
+
+/// What the controller asks for at one update.
+#[derive(Clone, Debug)]
+struct Command {
+    /// Joint torques, N m.
+    tau: DVector<f64>,
+    /// Motor torque commands, N m.
+    xi: DVector<f64>,
+    /// Desired joint angles, rad.
+    desired: DVector<f64>,
+}
+
+impl Controller {
+    fn new(mech: &Mechanism, allocation: Allocation, bandwidth: f64) -> Controller {
+        let q0 = &mech.posture;
+        let a = geartrain::structure_matrix(&mech.arm, q0, &mech.train).expect("analysed train");
+        let direction: Vec<i8> = mech.train.motors.iter().map(|m| m.direction).collect();
+        let (pinv, xi0) = match allocation {
+            Allocation::Redundant => (
+                a.clone().pseudo_inverse(1e-12).expect("full row rank"),
+                crate::design::null_vector(&a, &direction),
+            ),
+            Allocation::Conventional => (
+                a.clone().try_inverse().expect("a non-singular conventional drive"),
+                DVector::zeros(a.ncols()),
+            ),
+        };
+        let wc = 2.0 * PI * bandwidth;
+        let ones = vec![1.0; mech.train.motors.len()];
+        let free: Vec<usize> = (0..mech.train.gears.len())
+            .filter(|&g| !mech.train.gears[g].fixed)
+            .collect();
+        let n = mech.arm.dof();
+        let rotor_coord = mech
+            .train
+            .motors
+            .iter()
+            .map(|m| n + free.iter().position(|&g| g == m.rotor).expect("rotors turn"))
+            .collect();
+        let unit_force = simulation::static_mesh_forces(mech, &ones);
+        Controller {
+            pinv,
+            xi0,
+            dir: direction.iter().map(|&d| f64::from(d)).collect(),
+            preload: mech.train.motors.iter().map(|m| m.preload).collect(),
+            limit: mech.train.motors.iter().map(|m| m.torque_max).collect(),
+            allocation,
+            failed: None,
+            held_lambda: f64::NEG_INFINITY,
+            kp: wc * wc,
+            kd: 2.0 * 0.8 * wc,
+            unit_force,
+            rotor_coord,
+            rate_map: a.transpose().pseudo_inverse(1e-12).expect("full row rank"),
+            a,
+        }
+    }
+
+    /// Joint rates (rad/s) as the motors' encoders see them: `(A^T)^+` of the working
+    /// rotors' rates relative to their stators. Rate feedback from the rotors is collocated
+    /// with the motor torques, so it damps the drive's compliant modes instead of exciting
+    /// them.
+    fn joint_rates(&self, v: &DVector<f64>) -> DVector<f64> {
+        let rotor_rates = DVector::from_iterator(
+            self.rotor_coord.len(),
+            self.rotor_coord.iter().map(|&i| v[i]),
+        );
+        &self.rate_map * rotor_rates
+    }
+
+    /// Motor k stops: the joint rates come from the other rotors.
+    fn fail(&mut self, k: usize) {
+        self.failed = Some(k);
+        let mut a = self.a.clone();
+        a.column_mut(k).fill(0.0);
+        self.rate_map = a.transpose().pseudo_inverse(1e-12).expect("the rest is non-singular");
+    }
+
+    /// Joint torques for the reference at time t (computed torque + PD), and the gears'
+    /// inertia torques (N m about each gear's axis) for that acceleration.
+    fn joint_torques(
+        &self,
+        mech: &Mechanism,
+        gravity: &Vector3<f64>,
+        traj: &Sinusoid,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+        t: f64,
+    ) -> (DVector<f64>, Vec<f64>, DVector<f64>) {
+        let (dq, dv, da) = traj.at(t);
+        let desired = DVector::from_column_slice(&mech.posture) + dq;
+        let acc = da + (&desired - q) * self.kp + (dv - v) * self.kd;
+        let qs = q.as_slice();
+        let m_tot = mech.arm.mass_matrix(qs)
+            + geartrain::secondary_inertia(&mech.arm, qs, &mech.train).expect("analysed train");
+        let tau = m_tot * &acc - simulation::gravity_torques(mech, qs, gravity);
+        let spin = simulation::gear_spin_rates(mech, qs) * &acc;
+        let inertia = mech
+            .train
+            .gears
+            .iter()
+            .enumerate()
+            .map(|(g, gear)| gear.inertia[2] * spin[g])
+            .collect();
+        (tau, inertia, desired)
+    }
+
+    /// Motor commands for joint torques tau; `dt_update` s since the last update.
+    fn distribute(
+        &mut self,
+        mech: &Mechanism,
+        tau: &DVector<f64>,
+        inertia: &[f64],
+        dt_update: f64,
+        hold: f64,
+    ) -> DVector<f64> {
+        if let Some(k) = self.failed {
+            // The remaining n lines form a conventional drive, two-way.
+            let cols: Vec<usize> = (0..self.a.ncols()).filter(|&c| c != k).collect();
+            let rest = self.a.select_columns(&cols);
+            let x = rest.lu().solve(tau).unwrap_or_else(|| DVector::zeros(cols.len()));
+            let mut xi = DVector::zeros(self.a.ncols());
+            for (i, &c) in cols.iter().enumerate() {
+                xi[c] = x[i];
+            }
+            return xi;
+        }
+        if self.allocation == Allocation::Conventional {
+            return &self.pinv * tau;
+        }
+        // Each motor's preload, raised by what its line's gears take before each mesh.
+        let free_inertia = simulation::mesh_forces(mech, &vec![0.0; self.dir.len()], inertia);
+        let mut need = self.preload.clone();
+        for (i, m) in mech.train.meshes.iter().enumerate() {
+            let k = mech
+                .train
+                .motors
+                .iter()
+                .position(|mo| mo.line == m.line)
+                .expect("a motor per line");
+            let extra = -self.dir[k] * free_inertia[i] / self.unit_force[i];
+            need[k] = need[k].max(self.preload[k] + extra);
+        }
+        let d = drive::distribute(&self.pinv, &self.xi0, &self.dir, &need, &self.limit, tau);
+        let decay = (-dt_update / hold).exp();
+        self.held_lambda = d.lambda.max(self.held_lambda * decay + d.lambda * (1.0 - decay));
+        &d.xi + &self.xi0 * (self.held_lambda - d.lambda)
+    }
+}
+
+/// One recorded instant of a run (passed to an observer at every controller update).
+pub struct Sample<'a> {
+    /// Simulated time, s.
+    pub time: f64,
+    /// Generalized positions: joints, then free gears relative to their bearing links, rad.
+    pub positions: &'a DVector<f64>,
+    /// Generalized velocities, rad/s.
+    pub velocities: &'a DVector<f64>,
+    /// Desired joint angles, rad.
+    pub desired: &'a DVector<f64>,
+    /// Commanded joint torques, N m.
+    pub joint_torque_command: &'a DVector<f64>,
+    /// Resultant joint torques of the applied motor torques, `A xi_applied`, N m.
+    pub joint_torque: &'a DVector<f64>,
+    /// Motor torque commands, N m.
+    pub motor_command: &'a DVector<f64>,
+    /// Motor torques applied, N m.
+    pub motor_applied: &'a [f64],
+    /// Every mesh's state.
+    pub meshes: &'a [MeshLoad],
+}
+
+/// What a run measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunStats {
+    /// Simulated time covered, s.
+    pub duration: f64,
+    /// Sign reversals of each joint's resultant torque `A xi_applied`.
     pub torque_reversals: Vec<usize>,
     /// Per mesh: contact losses (loaded flank to none).
     pub contact_losses: Vec<usize>,
     /// Per mesh: force reversals (one flank to the other).
     pub force_reversals: Vec<usize>,
-    /// Largest tracking error over the run, rad.
+    /// Per mesh: smallest contact force magnitude while loaded, N (infinite if never loaded).
+    pub min_force: Vec<f64>,
+    /// Largest tracking error, rad.
     pub max_error: f64,
-    /// Controller updates with a motor at its limit.
+    /// RMS tracking error over joints and controller updates, rad.
+    pub rms_error: f64,
+    /// Controller updates with a motor command beyond its limit.
     pub saturated: usize,
     /// Largest motor command relative to its limit.
     pub peak_torque_fraction: f64,
 }
 
-/// Run a tracking scenario on the mechanism, starting at rest at the design posture with
-/// every mesh at its static preload deflection.
-pub fn track(mech: &Mechanism, s: &Tracking) -> Result<TrackingRun, Divergence> {
-    let n = mech.arm.dof();
-    let q0 = mech.posture.clone();
-    let a = geartrain::structure_matrix(&mech.arm, &q0, &mech.train).expect("analysed train");
-    let pinv = a.clone().pseudo_inverse(1e-12).expect("full row rank");
-    let direction: Vec<i8> = mech.train.motors.iter().map(|m| m.direction).collect();
-    let xi0 = crate::design::null_vector(&a, &direction);
-    let dir: Vec<f64> = direction.iter().map(|&d| f64::from(d)).collect();
-    let preload: Vec<f64> = mech.train.motors.iter().map(|m| m.preload).collect();
-    let limit: Vec<f64> = mech.train.motors.iter().map(|m| m.torque_max).collect();
-    let motors: Vec<MotorElement> = mech
-        .train
-        .motors
-        .iter()
-        .map(|m| MotorElement {
-            direction: f64::from(m.direction),
-            torque_max: m.torque_max,
-            unidirectional: true,
-        })
-        .collect();
-    let drive = DriveTrain::new(mech, &simulation::design_positions(mech)).expect("drive");
-    let omega = *drive.natural_frequencies(mech, &q0).last().expect("modes");
-    let dt = 2.0 * std::f64::consts::PI / omega / s.steps_per_period;
-    let wc = 2.0 * std::f64::consts::PI * s.bandwidth;
-    let (kp, kd) = (wc * wc, 2.0 * 0.8 * wc);
-    let model = |q: &[f64]| -> DMatrix<f64> {
-        mech.arm.mass_matrix(q)
-            + geartrain::secondary_inertia(&mech.arm, q, &mech.train).expect("analysed train")
-    };
-    let command = |q: &DVector<f64>, v: &DVector<f64>, t: f64| -> DVector<f64> {
-        let (dq, dv, da) = s.trajectory.at(t);
-        let qv: Vec<f64> = q.iter().copied().collect();
-        let desired = DVector::from_vec(q0.clone()) + dq;
-        let acc = da + (desired - q) * kp + (dv - v) * kd;
-        model(&qv) * acc - simulation::gravity_torques(mech, &qv, &s.gravity)
-    };
-    // Start: static preload for the first command.
-    let tau0 = command(&DVector::from_vec(q0.clone()), &DVector::zeros(n), 0.0);
-    let xi_start = drive::distribute(&pinv, &xi0, &dir, &preload, &limit, &tau0).xi;
-    let start = simulation::preload_displacement(
-        mech,
-        &simulation::static_mesh_forces(mech, xi_start.as_slice()),
-    );
-    let mut world = World::new(mech, &q0, s.gravity, dt, 1);
-    world.displace(&start);
-    let steps = (s.duration / dt).round() as usize;
-    let every = ((s.control_period / dt).round() as usize).max(1);
-    let meshes = mech.train.meshes.len();
-    let (mut losses, mut reversals) = (vec![0; meshes], vec![0; meshes]);
-    let mut last_flank: Vec<Flank> = vec![Flank::None; meshes];
-    let mut last_loaded: Vec<Flank> = vec![Flank::None; meshes];
-    let mut torque_sign = vec![0.0f64; n];
-    let mut torque_reversals = vec![0; n];
-    let (mut max_error, mut saturated, mut peak) = (0.0f64, 0, 0.0f64);
-    let mut applied = vec![0.0; motors.len()];
-    let mut held_lambda = f64::NEG_INFINITY;
-    for step in 0..steps {
-        let t = step as f64 * dt;
-        let (p, v) = (world.positions(), world.velocities());
-        check_finite(mech, t, &p, &v)?;
-        if step % every == 0 {
-            let (q, qd) = (p.rows(0, n).into_owned(), v.rows(0, n).into_owned());
-            let tau = command(&q, &qd, t);
-            for j in 0..n {
-                let sign = tau[j].signum();
-                if torque_sign[j] != 0.0 && sign != torque_sign[j] {
-                    torque_reversals[j] += 1;
-                }
-                torque_sign[j] = sign;
-            }
-            let dist = drive::distribute(&pinv, &xi0, &dir, &preload, &limit, &tau);
-            // Internal preload held: lambda never drops faster than the hold's time
-            // constant (it rises at once when a motor needs it).
-            let decay = (-(every as f64 * dt) / s.preload_hold).exp();
-            held_lambda = dist
-                .lambda
-                .max(held_lambda * decay + dist.lambda * (1.0 - decay));
-            let xi = &dist.xi + &xi0 * (held_lambda - dist.lambda);
-            saturated += usize::from((0..xi.len()).any(|k| dir[k] * xi[k] > limit[k]));
-            for (k, m) in motors.iter().enumerate() {
-                applied[k] = m.applied(xi[k]);
-                peak = peak.max(xi[k].abs() / limit[k]);
-            }
-            let (dq, _, _) = s.trajectory.at(t);
-            let error = (&q - (DVector::from_vec(q0.clone()) + dq)).amax();
-            max_error = max_error.max(error);
+impl RunStats {
+    fn new(n: usize, meshes: usize) -> Self {
+        RunStats {
+            duration: 0.0,
+            torque_reversals: vec![0; n],
+            contact_losses: vec![0; meshes],
+            force_reversals: vec![0; meshes],
+            min_force: vec![f64::INFINITY; meshes],
+            max_error: 0.0,
+            rms_error: 0.0,
+            saturated: 0,
+            peak_torque_fraction: 0.0,
         }
-        let loads = drive.loads(&p, &v);
+    }
+}
+
+/// A tracking run in progress.
+pub struct Tracker<'a> {
+    prepared: &'a Prepared,
+    trajectory: Sinusoid,
+    world: World,
+    drive: DriveTrain,
+    controller: Controller,
+    motors: Vec<MotorElement>,
+    step: usize,
+    every: usize,
+    command: Command,
+    applied: Vec<f64>,
+    joint_torque: DVector<f64>,
+    torque_sign: Vec<f64>,
+    last_flank: Vec<Flank>,
+    last_loaded: Vec<Flank>,
+    squared_error: f64,
+    updates: usize,
+    stats: RunStats,
+}
+
+impl<'a> Tracker<'a> {
+    /// Start at rest at the design posture, every mesh at its static deflection for the
+    /// first command (an equilibrium when the trajectory starts at rest).
+    pub fn new(prepared: &'a Prepared, trajectory: Sinusoid, allocation: Allocation) -> Self {
+        let mech = &prepared.mech;
+        let c = &prepared.conditions;
+        let n = mech.arm.dof();
+        let mut controller = Controller::new(mech, allocation, c.bandwidth);
+        let q0 = DVector::from_column_slice(&mech.posture);
+        let (tau, inertia, desired) =
+            controller.joint_torques(mech, &c.gravity, &trajectory, &q0, &DVector::zeros(n), 0.0);
+        let xi = controller.distribute(mech, &tau, &inertia, 0.0, c.preload_hold);
+        let start =
+            simulation::preload_displacement(mech, &simulation::static_mesh_forces(mech, xi.as_slice()));
+        let mut world = World::new(mech, &mech.posture, c.gravity, prepared.dt, 1);
+        world.displace(&start);
+        Self::assemble(prepared, trajectory, world, controller, 0, Command { tau, xi, desired })
+    }
+
+    fn assemble(
+        prepared: &'a Prepared,
+        trajectory: Sinusoid,
+        world: World,
+        controller: Controller,
+        step: usize,
+        command: Command,
+    ) -> Self {
+        let mech = &prepared.mech;
+        let (n, meshes) = (mech.arm.dof(), mech.train.meshes.len());
+        let unidirectional = controller.allocation == Allocation::Redundant;
+        Tracker {
+            motors: mech
+                .train
+                .motors
+                .iter()
+                .map(|m| MotorElement {
+                    direction: f64::from(m.direction),
+                    torque_max: m.torque_max,
+                    unidirectional,
+                })
+                .collect(),
+            drive: DriveTrain::new(mech, &simulation::design_positions(mech)).expect("analysed train"),
+            every: ((prepared.conditions.control_period / prepared.dt).round() as usize).max(1),
+            applied: vec![0.0; mech.train.motors.len()],
+            joint_torque: DVector::zeros(n),
+            torque_sign: vec![0.0; n],
+            last_flank: vec![Flank::None; meshes],
+            last_loaded: vec![Flank::None; meshes],
+            squared_error: 0.0,
+            updates: 0,
+            stats: RunStats::new(n, meshes),
+            prepared,
+            trajectory,
+            world,
+            controller,
+            step,
+            command,
+        }
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.prepared.dt
+    }
+
+    /// A copy of the run from this instant (same state, fresh statistics).
+    pub fn fork(&self) -> Tracker<'a> {
+        let mech = &self.prepared.mech;
+        let c = &self.prepared.conditions;
+        let mut world = World::new(mech, &mech.posture, c.gravity, self.prepared.dt, 1);
+        world.displace(&(self.world.positions() - simulation::design_positions(mech)));
+        world.set_velocities(&self.world.velocities());
+        let mut fork = Self::assemble(
+            self.prepared,
+            self.trajectory.clone(),
+            world,
+            self.controller.clone(),
+            self.step,
+            self.command.clone(),
+        );
+        fork.motors = self.motors.clone();
+        fork.applied = self.applied.clone();
+        fork.torque_sign = self.torque_sign.clone();
+        fork.last_flank = self.last_flank.clone();
+        fork.last_loaded = self.last_loaded.clone();
+        fork
+    }
+
+    /// Motor `k` stops (zero torque from now on); the controller, told at once, shares the
+    /// joint torques among the other n motors, now driven both ways.
+    pub fn fail_motor(&mut self, k: usize) {
+        self.controller.fail(k);
+        self.motors[k].torque_max = 0.0;
+        for (i, m) in self.motors.iter_mut().enumerate() {
+            if i != k {
+                m.unidirectional = false;
+            }
+        }
+    }
+
+    /// Run until time `until` (s), calling `observer` at every controller update.
+    pub fn run(&mut self, until: f64, observer: &mut dyn FnMut(&Sample)) -> Result<(), Divergence> {
+        let mech = &self.prepared.mech;
+        let c = &self.prepared.conditions;
+        let dt = self.prepared.dt;
+        let n = mech.arm.dof();
+        let start = self.time();
+        let steps = ((until - start) / dt).round().max(0.0) as usize;
+        for _ in 0..steps {
+            let t = self.time();
+            let (p, v) = (self.world.positions(), self.world.velocities());
+            check_finite(mech, t, &p, &v)?;
+            let loads = self.drive.loads(&p, &v);
+            if self.step % self.every == 0 {
+                let q = p.rows(0, n).into_owned();
+                let qd = self.controller.joint_rates(&v);
+                let (tau, inertia, desired) =
+                    self.controller
+                        .joint_torques(mech, &c.gravity, &self.trajectory, &q, &qd, t);
+                let xi = self.controller.distribute(
+                    mech,
+                    &tau,
+                    &inertia,
+                    self.every as f64 * dt,
+                    c.preload_hold,
+                );
+                self.command = Command { tau, xi, desired };
+                self.update_motors();
+                let error = (&q - &self.command.desired).amax();
+                self.stats.max_error = self.stats.max_error.max(error);
+                self.squared_error += (&q - &self.command.desired).norm_squared() / n as f64;
+                self.updates += 1;
+                observer(&Sample {
+                    time: t,
+                    positions: &p,
+                    velocities: &v,
+                    desired: &self.command.desired,
+                    joint_torque_command: &self.command.tau,
+                    joint_torque: &self.joint_torque,
+                    motor_command: &self.command.xi,
+                    motor_applied: &self.applied,
+                    meshes: &loads,
+                });
+            }
+            self.count_mesh_states(&loads);
+            self.world.reset_torques();
+            self.drive.apply(&mut self.world, &loads);
+            simulation::apply_motor_torques(&mut self.world, &mech.train, &self.applied);
+            self.world.step();
+            self.step += 1;
+            self.stats.duration += dt;
+        }
+        self.stats.rms_error = (self.squared_error / self.updates.max(1) as f64).sqrt();
+        Ok(())
+    }
+
+    fn update_motors(&mut self) {
+        let xi = &self.command.xi;
+        let limit = &self.controller.limit;
+        self.stats.saturated += usize::from(
+            (0..xi.len()).any(|k| Some(k) != self.controller.failed && xi[k].abs() > limit[k]),
+        );
+        for (k, m) in self.motors.iter().enumerate() {
+            self.applied[k] = m.applied(xi[k]);
+            self.stats.peak_torque_fraction =
+                self.stats.peak_torque_fraction.max(xi[k].abs() / limit[k]);
+        }
+        self.joint_torque = &self.controller.a * DVector::from_column_slice(&self.applied);
+        for j in 0..self.joint_torque.len() {
+            let sign = self.joint_torque[j].signum();
+            if self.torque_sign[j] != 0.0 && sign != self.torque_sign[j] {
+                self.stats.torque_reversals[j] += 1;
+            }
+            self.torque_sign[j] = sign;
+        }
+    }
+
+    fn count_mesh_states(&mut self, loads: &[MeshLoad]) {
         for (i, l) in loads.iter().enumerate() {
-            if last_flank[i] != Flank::None && l.flank == Flank::None {
-                losses[i] += 1;
+            if self.last_flank[i] != Flank::None && l.flank == Flank::None {
+                self.stats.contact_losses[i] += 1;
             }
             if l.flank != Flank::None {
-                if last_loaded[i] != Flank::None && last_loaded[i] != l.flank {
-                    reversals[i] += 1;
+                if self.last_loaded[i] != Flank::None && self.last_loaded[i] != l.flank {
+                    self.stats.force_reversals[i] += 1;
                 }
-                last_loaded[i] = l.flank;
+                self.last_loaded[i] = l.flank;
+                self.stats.min_force[i] = self.stats.min_force[i].min(l.force.abs());
             }
-            last_flank[i] = l.flank;
+            self.last_flank[i] = l.flank;
         }
-        world.reset_torques();
-        drive.apply(&mut world, &loads);
-        simulation::apply_motor_torques(&mut world, &mech.train, &applied);
-        world.step();
     }
-    Ok(TrackingRun {
-        dt,
-        torque_reversals,
-        contact_losses: losses,
-        force_reversals: reversals,
-        max_error,
-        saturated,
-        peak_torque_fraction: peak,
-    })
+
+    /// What the run measured since it started (or was forked).
+    pub fn stats(&self) -> &RunStats {
+        &self.stats
+    }
+}
+
+/// Largest motor command relative to its limit over a trajectory on the rigid model (the
+/// arm exactly on the reference), sampled at 1 kHz: what a run will roughly ask for.
+pub fn rigid_peak_command(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> f64 {
+    let mech = &p.mech;
+    let c = &p.conditions;
+    let mut controller = Controller::new(mech, Allocation::Redundant, c.bandwidth);
+    let q0 = DVector::from_column_slice(&mech.posture);
+    let samples = (duration * 1000.0).ceil() as usize;
+    let mut peak = 0.0f64;
+    for s in 0..=samples {
+        let t = s as f64 * 1e-3;
+        let (dq, dv, _) = trajectory.at(t);
+        let (tau, inertia, _) =
+            controller.joint_torques(mech, &c.gravity, trajectory, &(&q0 + dq), &dv, t);
+        let xi = controller.distribute(mech, &tau, &inertia, 1e-3, c.preload_hold);
+        for k in 0..xi.len() {
+            peak = peak.max(xi[k].abs() / controller.limit[k]);
+        }
+    }
+    peak
+}
+
+/// Run a tracking scenario from the start to `duration` s with no observer.
+pub fn track(
+    prepared: &Prepared,
+    trajectory: Sinusoid,
+    allocation: Allocation,
+    duration: f64,
+) -> Result<RunStats, Divergence> {
+    let mut tracker = Tracker::new(prepared, trajectory, allocation);
+    tracker.run(duration, &mut |_| {})?;
+    Ok(tracker.stats().clone())
 }
 
 /// A run that stopped because the simulation diverged.
@@ -271,4 +776,119 @@ fn check_finite(
         )
     };
     Err(Divergence { time: t, quantity })
+}
+
+/// What a motor-torque probe measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct Probe {
+    /// The probing motor (0-based).
+    pub motor: usize,
+    /// Probe torque on it, N m (in its own direction).
+    pub torque: f64,
+    /// Free joints: fitted joint accelerations, rad/s^2.
+    pub acceleration: Option<Vec<f64>>,
+    /// Held joints: average holding torque that balances the probe, N m.
+    pub holding_torque: Option<Vec<f64>>,
+}
+
+/// Probe one motor from rest at the design posture: the motors hold the arm against
+/// gravity with every motor at its preload (the start is a static equilibrium), and motor
+/// `motor` adds a probe torque ramped in over two periods of the lowest mesh mode
+/// (quasi-static for the drive). With `held` (probe 5 % of the motor's limit), critically
+/// damped springs at half the lowest mesh mode hold every joint at the design posture and
+/// their torque, averaged over the last four of eight lowest-mode periods, is returned.
+/// Otherwise (probe 0.5 %, so the posture and M barely change) the joints move freely and
+/// `q - q* = g S2(t) + c r(t)` is fitted per joint over eight periods (S2 the double
+/// integral of the ramp r; c the drive's quasi-static deflection); g is the acceleration.
+pub fn probe(p: &Prepared, motor: usize, held: bool) -> Result<Probe, Divergence> {
+    let mech = &p.mech;
+    let c = &p.conditions;
+    let n = mech.arm.dof();
+    let q0 = mech.posture.clone();
+    let controller = Controller::new(mech, Allocation::Redundant, c.bandwidth);
+    let hold = drive::distribute(
+        &controller.pinv,
+        &controller.xi0,
+        &controller.dir,
+        &controller.preload,
+        &controller.limit,
+        &(-simulation::gravity_torques(mech, &q0, &c.gravity)),
+    );
+    let start = simulation::preload_displacement(
+        mech,
+        &simulation::static_mesh_forces(mech, hold.xi.as_slice()),
+    );
+    let mut world = World::new(mech, &q0, c.gravity, p.dt, 1);
+    world.displace(&start);
+    let drive = DriveTrain::new(mech, &simulation::design_positions(mech)).expect("analysed train");
+    let period = 1.0 / p.simulated.lowest;
+    let (ramp_time, duration) = (2.0 * period, 8.0 * period);
+    let ramp = |t: f64| {
+        let x = (t / ramp_time).min(1.0);
+        x * x * (3.0 - 2.0 * x)
+    };
+    // Free joints: a small probe keeps the posture (and so M) nearly constant over the fit.
+    let fraction = if held { 0.05 } else { 0.005 };
+    let torque = fraction * mech.train.motors[motor].torque_max * controller.dir[motor];
+    let m_tot = mech.arm.mass_matrix(&q0)
+        + geartrain::secondary_inertia(&mech.arm, &q0, &mech.train).expect("analysed train");
+    let w_hold = 2.0 * PI * p.simulated.lowest / 2.0;
+    let spring: Vec<(f64, f64)> = (0..n)
+        .map(|j| {
+            let m = m_tot[(j, j)];
+            (m * w_hold * w_hold, 2.0 * m * w_hold)
+        })
+        .collect();
+    let steps = (duration / p.dt).round() as usize;
+    let average_from = ((duration - 4.0 * period) / p.dt).round() as usize;
+    let (mut s1, mut s2) = (0.0, 0.0);
+    // Normal equations of the fit q - q* = g S2(t) + c r(t) per joint (c: the drive's
+    // quasi-static deflection under the probe).
+    let mut normal = nalgebra::Matrix2::zeros();
+    let mut rhs = vec![nalgebra::Vector2::zeros(); n];
+    let mut holding = DVector::zeros(n);
+    for step in 0..steps {
+        let t = step as f64 * p.dt;
+        let (pos, vel) = (world.positions(), world.velocities());
+        check_finite(mech, t, &pos, &vel)?;
+        let theta: Vec<f64> = pos.iter().take(n).copied().collect();
+        let mut xi = &controller.pinv * (-simulation::gravity_torques(mech, &theta, &c.gravity))
+            + &controller.xi0 * hold.lambda;
+        xi[motor] += torque * ramp(t);
+        let loads = drive.loads(&pos, &vel);
+        world.reset_torques();
+        drive.apply(&mut world, &loads);
+        simulation::apply_motor_torques(&mut world, &mech.train, xi.as_slice());
+        if held {
+            let posed = mech.arm.pose(&theta);
+            for j in 0..n {
+                let tau = -spring[j].0 * (pos[j] - q0[j]) - spring[j].1 * vel[j];
+                let axis = posed.axes[j] * tau;
+                world.add_torque(world.links[j + 1], &axis);
+                world.add_torque(world.links[j], &(-axis));
+                if step >= average_from {
+                    holding[j] += tau;
+                }
+            }
+        }
+        world.step();
+        s1 += ramp(t) * p.dt;
+        s2 += s1 * p.dt;
+        let q = world.positions();
+        let basis = nalgebra::Vector2::new(s2, ramp(t + p.dt));
+        normal += basis * basis.transpose();
+        for j in 0..n {
+            rhs[j] += basis * (q[j] - q0[j]);
+        }
+    }
+    let averaged = (steps - average_from) as f64;
+    Ok(Probe {
+        motor,
+        torque,
+        acceleration: (!held).then(|| {
+            let inv = normal.try_inverse().expect("independent basis");
+            rhs.iter().map(|r| (inv * r)[0]).collect()
+        }),
+        holding_torque: held.then(|| (holding / averaged).iter().copied().collect()),
+    })
 }

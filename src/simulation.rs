@@ -375,16 +375,10 @@ impl DriveTrain {
                 gb,
                 m.carrier,
             )?;
-            let wheel_a = mech.train.gears[ga].wheels[m.a.1];
-            let wheel_b = mech.train.gears[gb].wheels[m.b.1];
-            let (ra, rb) = (wheel_a.pitch_radius(), wheel_b.pitch_radius());
+            let rb = mech.train.gears[gb].wheels[m.b.1].pitch_radius();
             // Damping from the damping ratio of the two gears' axial inertias on the line of action.
-            let (ia, ib) = (
-                mech.train.gears[ga].inertia[2],
-                mech.train.gears[gb].inertia[2],
-            );
-            let m_eff = 1.0 / (ra * ra / ia + rb * rb / ib);
-            let damping = 2.0 * m.damping_ratio * (m.stiffness * m_eff).sqrt();
+            let damping =
+                2.0 * m.damping_ratio * (m.stiffness * mech.train.mesh_inertia(m)).sqrt();
             let element = MeshElement {
                 ratio: m.ratio,
                 radius_b: rb,
@@ -462,15 +456,10 @@ impl DriveTrain {
     /// Highest mesh frequency (rad/s): `sqrt(k / m_eff)` over the meshes, with m_eff the two
     /// gears' axial inertias reduced to the line of action.
     pub fn highest_mesh_frequency(&self, mech: &Mechanism) -> f64 {
-        self.meshes
+        mech.train
+            .meshes
             .iter()
-            .map(|m| {
-                let (ga, gb) = (&mech.train.gears[m.gears.0], &mech.train.gears[m.gears.1]);
-                let ra = m.element.radius_b * (m.element.ratio.abs());
-                let rb = m.element.radius_b;
-                let m_eff = 1.0 / (ra * ra / ga.inertia[2] + rb * rb / gb.inertia[2]);
-                (m.element.stiffness / m_eff).sqrt()
-            })
+            .map(|m| (m.stiffness / mech.train.mesh_inertia(m)).sqrt())
             .fold(0.0, f64::max)
     }
 }
@@ -544,11 +533,19 @@ impl World {
 /// Static mesh forces (N, along each line of action) when the motors apply `xi` (N m) and
 /// the arm is held: each gear body's mesh torques balance the motor torque on it.
 pub fn static_mesh_forces(mech: &Mechanism, xi: &[f64]) -> Vec<f64> {
+    mesh_forces(mech, xi, &vec![0.0; mech.train.gears.len()])
+}
+
+/// Mesh forces (N, along each line of action) when the motors apply `xi` (N m) and every
+/// gear g needs `inertia_torque[g]` (N m about its axis, `J_g alpha_g`) for its own
+/// acceleration: walking each line from its rotor, a gear's mesh torques balance the torque
+/// it receives less what its own inertia takes.
+pub fn mesh_forces(mech: &Mechanism, xi: &[f64], inertia_torque: &[f64]) -> Vec<f64> {
     let t = &mech.train;
     let mut force = vec![0.0; t.meshes.len()];
     for (k, motor) in t.motors.iter().enumerate() {
-        // Torque on the current driving body from everything before it.
-        let mut torque_in = xi[k];
+        // Torque on the current driving body from everything before it, less its inertia.
+        let mut torque_in = xi[k] - inertia_torque[motor.rotor];
         let mut body = motor.rotor;
         for (i, m) in t
             .meshes
@@ -561,11 +558,27 @@ pub fn static_mesh_forces(mech: &Mechanism, xi: &[f64]) -> Vec<f64> {
             // Balance on gear a: torque_in + f rb ratio = 0.
             force[i] = -torque_in / (rb * m.ratio);
             // Torque the mesh puts on gear b: -f rb.
-            torque_in = -force[i] * rb;
+            torque_in = -force[i] * rb - inertia_torque[m.b.0];
             body = m.b.0;
         }
     }
     force
+}
+
+/// Each gear's angular rate about its own axis (absolute, rigid meshes) per joint rate at
+/// joint angles q: rows gears, columns joints (rad/s per rad/s). Its own spin relative to
+/// its bearing link plus the bearing link's rotation about the gear's axis.
+pub fn gear_spin_rates(mech: &Mechanism, q: &[f64]) -> nalgebra::DMatrix<f64> {
+    let rel = crate::geartrain::gear_rates(&mech.arm, q, &mech.train).expect("analysed train");
+    let posed = mech.arm.pose(q);
+    let mut c = rel;
+    for (g, gear) in mech.train.gears.iter().enumerate() {
+        let u = (posed.link_poses[gear.bearing] * gear.origin.isometry()).rotation * Vector3::z();
+        for j in 0..gear.bearing {
+            c[(g, j)] += posed.axes[j].dot(&u);
+        }
+    }
+    c
 }
 
 /// Gear angles (relative to their laid-out angles, generalized-position order) that put
