@@ -18,3 +18,4 @@ pub mod scenario;
 pub mod simulation;
 pub mod structures;
 pub mod teeth;
+pub mod verify;

@@ -55,21 +55,123 @@ enum Command {
         #[arg(short, long, value_name = "DIR")]
         output: Option<PathBuf>,
     },
+    /// Design, lay out and simulate a model: every scenario, then the verdict table.
+    /// Exit 0 only if every verdict holds (1 if one fails or a run diverges, 2 on bad input).
+    Verify {
+        /// Model file (TOML); default: the paper's 3-dof example, models/chen-yao-3dof.toml.
+        model: Option<PathBuf>,
+        /// Print the verdicts as a JSON array (name, pass, figure, bound, detail).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Simulate one scenario on an emitted mechanism (a directory from `rbr design -o`, or
+    /// its mechanism.urdf) and print what it measured and the verdicts it supports.
+    Simulate {
+        /// Directory holding mechanism.urdf, or the URDF file.
+        mechanism: PathBuf,
+        /// reversal, accel, failure, conventional or structure.
+        #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(rbr::verify::SCENARIOS))]
+        scenario: String,
+        /// Print the verdicts as a JSON array.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// How a command ended.
+enum Failure {
+    /// Bad input: exit code 2.
+    Input(InputError),
+    /// A verdict failed or a run diverged: exit code 1.
+    Verdict(String),
+}
+
+impl From<InputError> for Failure {
+    fn from(e: InputError) -> Self {
+        Failure::Input(e)
+    }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+        Err(Failure::Input(e)) => {
             eprintln!("error: {e}");
             ExitCode::from(2)
+        }
+        Err(Failure::Verdict(e)) => {
+            eprintln!("{e}");
+            ExitCode::from(1)
         }
     }
 }
 
-fn run(command: Command) -> Result<(), InputError> {
+/// The paper's model: `models/chen-yao-3dof.toml` under the working directory, else under
+/// the source tree rbr was built from.
+fn default_model() -> Result<PathBuf, InputError> {
+    let rel = PathBuf::from("models/chen-yao-3dof.toml");
+    let built = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(&rel);
+    [rel.clone(), built]
+        .into_iter()
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            InputError::new("no model given and models/chen-yao-3dof.toml is not here")
+                .fix("run from the rbr repository or give a model file: rbr verify MODEL.toml")
+        })
+}
+
+/// Progress lines on stderr with the wall time since the start.
+fn progress() -> impl Fn(&str) {
+    let start = std::time::Instant::now();
+    move |line: &str| eprintln!("[{:6.1} s] {line}", start.elapsed().as_secs_f64())
+}
+
+/// Print a verification and turn failing verdicts into the exit status.
+fn finish(v: &rbr::verify::Verification, json: bool) -> Result<(), Failure> {
+    if json {
+        print_json(&v.verdicts);
+    } else {
+        print!("{}", report::verification(v));
+    }
+    if v.passed() {
+        Ok(())
+    } else {
+        let failed: Vec<&str> = v.verdicts.iter().filter(|x| !x.pass).map(|x| x.name.as_str()).collect();
+        Err(Failure::Verdict(format!("verdicts failing: {}", failed.join(", "))))
+    }
+}
+
+fn run(command: Command) -> Result<(), Failure> {
     match command {
+        Command::Verify { model: path, json } => {
+            let path = match path {
+                Some(p) => p,
+                None => default_model()?,
+            };
+            let m = model::load(&path)?;
+            let d = design::design(&m)?;
+            let v = rbr::verify::verify(&m, &d, &progress()).map_err(|e| match e {
+                rbr::verify::VerifyError::Input(e) => Failure::Input(e),
+                rbr::verify::VerifyError::Divergence(d) => Failure::Verdict(format!("error: {d}")),
+            })?;
+            finish(&v, json)
+        }
+        Command::Simulate {
+            mechanism,
+            scenario,
+            json,
+        } => {
+            let file = if mechanism.is_dir() {
+                mechanism.join("mechanism.urdf")
+            } else {
+                mechanism
+            };
+            let mech = rbr::mechanism::load(&file)?;
+            let v = rbr::verify::simulate(&mech, &scenario, &progress())
+                .map_err(|d| Failure::Verdict(format!("error: {d}")))?;
+            finish(&v, json)
+        }
         Command::Structures {
             dof,
             admissible,
@@ -85,7 +187,8 @@ fn run(command: Command) -> Result<(), InputError> {
                         1u64 << (n * (n - 1) / 2)
                     ))
                     .field("--table")
-                    .fix("use --admissible with --zero for larger n"));
+                    .fix("use --admissible with --zero for larger n")
+                    .into());
                 }
                 print!("{}", report::admissibility_table(n));
                 return Ok(());

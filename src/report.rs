@@ -600,3 +600,33 @@ fn rows_of(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
         .map(|i| m.row(i).iter().copied().collect())
         .collect()
 }
+
+/// The verdict table of a verification, then each verdict's detail.
+pub fn verification(v: &crate::verify::Verification) -> String {
+    let mut s = format!(
+        "{} ({}): simulated in rapier3d-f64, dt {:.3e} s, controller bandwidth {:.1} Hz\n\n",
+        v.model, v.label, v.dt, v.bandwidth
+    );
+    let width = v.verdicts.iter().map(|x| x.name.len()).max().unwrap_or(0).max(7);
+    s += &format!("{:<width$}  {:<4}  {:>12}  {:>12}\n", "verdict", "", "figure", "bound");
+    for x in &v.verdicts {
+        s += &format!(
+            "{:<width$}  {:<4}  {:>12.4e}  {:>12.4e}\n",
+            x.name,
+            if x.pass { "PASS" } else { "FAIL" },
+            x.figure,
+            x.bound
+        );
+    }
+    s += "\n";
+    for x in &v.verdicts {
+        s += &format!("- {}: {}\n", x.name, x.detail);
+    }
+    let passed = v.verdicts.iter().filter(|x| x.pass).count();
+    s += &format!(
+        "\n{passed} of {} verdicts hold ({:.1} s wall)\n",
+        v.verdicts.len(),
+        v.wall_time
+    );
+    s
+}

@@ -47,7 +47,7 @@ impl Default for Conditions {
             bandwidth: 5.0,
             control_period: 2e-4,
             steps_per_period: 20.0,
-            mode_margin: 10.0,
+            mode_margin: 20.0,
             preload_hold: 0.05,
         }
     }

@@ -19,10 +19,8 @@ use crate::design::Design;
 use crate::geartrain;
 use crate::mechanism::Mechanism;
 use crate::scenario::{self, Allocation, Conditions, Divergence, Prepared, RunStats, Sinusoid, Tracker};
-use crate::simulation::{self, DriveTrain, World};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
-use std::f64::consts::PI;
 
 /// Names of the scenarios `rbr simulate` runs.
 pub const SCENARIOS: [&str; 5] = ["reversal", "accel", "failure", "conventional", "structure"];
@@ -74,44 +72,540 @@ pub fn reversal_trajectory(p: &Prepared) -> (Sinusoid, f64) {
     (with(lo), duration)
 }
 
-/// The reversal run and its forks for the failure runs.
-pub struct ReversalRuns {
-    /// The unfailed run.
-    pub reversal: RunStats,
-    /// Per motor: the run after it failed (statistics from the failure on).
-    pub failures: Vec<RunStats>,
-    /// Failure time, s.
-    pub failure_time: f64,
+/// Run jobs on every core (at most `available_parallelism` threads), results in job order.
+fn parallel<'a, T: Send>(jobs: Vec<Box<dyn FnOnce() -> T + Send + 'a>>) -> Vec<T> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(jobs.len().max(1));
+    let queue = std::sync::Mutex::new(jobs.into_iter().enumerate().collect::<Vec<_>>());
+    let results = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| {
+                loop {
+                    let job = queue.lock().expect("queue").pop();
+                    let Some((i, job)) = job else { break };
+                    let r = job();
+                    results.lock().expect("results").push((i, r));
+                }
+            });
+        }
+    });
+    let mut r = results.into_inner().expect("results");
+    r.sort_by_key(|(i, _)| *i);
+    r.into_iter().map(|(_, t)| t).collect()
 }
 
-/// Run `reversal` and, from its state half-way, every single-motor failure (on both
-/// cores). `observe` gets every sample of the reversal run.
-pub fn reversal_and_failures(
+/// What the tracking scenarios measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct Tracking {
+    /// The reversal trajectory.
+    pub trajectory: Sinusoid,
+    /// Its duration, s.
+    pub duration: f64,
+    /// `reversal`.
+    pub reversal: RunStats,
+    /// `failure`: per motor, statistics from its failure on.
+    pub failures: Option<Vec<RunStats>>,
+    /// When the motor fails, s.
+    pub failure_time: f64,
+    /// `conventional`.
+    pub conventional: Option<RunStats>,
+    /// Line removed for the conventional baseline (1-based).
+    pub removed_line: usize,
+    /// Mesh names of the RBR train.
+    pub meshes: Vec<String>,
+    /// Mesh names of the conventional train.
+    pub conventional_meshes: Vec<String>,
+}
+
+/// Run `reversal` (forking at half-way into every single-motor `failure` if
+/// `failures`) and, if `baseline`, `conventional`, two at a time.
+pub fn tracking(
     p: &Prepared,
-    observe: &mut dyn FnMut(&scenario::Sample),
-) -> Result<ReversalRuns, Divergence> {
+    failures: bool,
+    baseline: bool,
+    progress: &dyn Fn(&str),
+) -> Result<Tracking, Divergence> {
     let (traj, duration) = reversal_trajectory(p);
-    let mut tracker = Tracker::new(p, traj, Allocation::Redundant);
+    let (conv_mech, removed_line) = scenario::conventional(&p.mech);
+    let pc = Prepared::like(&conv_mech, p);
     let half = duration / 2.0;
-    tracker.run(half, observe)?;
-    let forks: Vec<Tracker> = (0..p.mech.train.motors.len())
-        .map(|k| {
-            let mut f = tracker.fork();
-            f.fail_motor(k);
-            f
+    progress(&format!(
+        "reversal and conventional: {duration:.3} s simulated each, dt {:.3e} s",
+        p.dt
+    ));
+    // The conventional run on a second thread while reversal runs here.
+    let (reversal_part, conventional) = std::thread::scope(|s| {
+        let conv = s.spawn(|| {
+            baseline.then(|| scenario::track(&pc, traj.clone(), Allocation::Conventional, duration))
+        });
+        let reversal = (|| {
+            let mut tracker = Tracker::new(p, traj.clone(), Allocation::Redundant);
+            tracker.run(half, &mut |_| {})?;
+            let at = tracker.time();
+            let motors = if failures { p.mech.train.motors.len() } else { 0 };
+            let forks: Vec<Tracker> = (0..motors)
+                .map(|k| {
+                    let mut f = tracker.fork();
+                    f.fail_motor(k);
+                    f
+                })
+                .collect();
+            tracker.run(duration, &mut |_| {})?;
+            Ok::<_, Divergence>((tracker.stats().clone(), forks, at))
+        })();
+        (reversal, conv.join().expect("conventional run"))
+    });
+    let (reversal, forks, failure_time) = reversal_part?;
+    let conventional = conventional.transpose()?;
+    progress(&format!(
+        "failure: {} runs of {:.3} s from t = {failure_time:.3} s",
+        forks.len(),
+        duration - failure_time
+    ));
+    let jobs: Vec<Box<dyn FnOnce() -> Result<RunStats, Divergence> + Send>> = forks
+        .into_iter()
+        .map(|mut f| {
+            Box::new(move || f.run(duration, &mut |_| {}).map(|()| f.stats().clone()))
+                as Box<dyn FnOnce() -> Result<RunStats, Divergence> + Send>
         })
         .collect();
-    let failure_time = tracker.time();
-    let results = std::thread::scope(|s| {
-        let main = s.spawn(move || {
-            tracker.run(duration, observe).map(|()| tracker.stats().clone())
-        });
-        let mut failures = Vec::new();
-        for mut f in forks {
-            failures.push(f.run(duration, &mut |_| {}).map(|()| f.stats().clone()));
-        }
-        (main.join().expect("reversal run"), failures)
-    });
-    let _ = results;
-    todo!()
+    let failures = if failures {
+        Some(parallel(jobs).into_iter().collect::<Result<Vec<_>, _>>()?)
+    } else {
+        None
+    };
+    Ok(Tracking {
+        trajectory: traj,
+        duration,
+        reversal,
+        failures,
+        failure_time,
+        conventional,
+        removed_line,
+        meshes: p.mech.train.meshes.iter().map(|m| m.name.clone()).collect(),
+        conventional_meshes: conv_mech.train.meshes.iter().map(|m| m.name.clone()).collect(),
+    })
 }
+
+/// Accelerations and holding torques measured by motor probes.
+#[derive(Clone, Debug, Serialize)]
+pub struct Probes {
+    /// Measured acceleration map G = dqdd/dxi, rows joints, columns motors (rad/s^2 per N m).
+    pub g_measured: Vec<Vec<f64>>,
+    /// `M_tot^-1 A` with the train's structure matrix, same units.
+    pub g_theory: Vec<Vec<f64>>,
+    /// Smallest singular value of the measured G (acceleration capacity), rad/s^2 per N m.
+    pub capacity_measured: f64,
+    /// Same of the theoretical G.
+    pub capacity_theory: f64,
+    /// Largest per-probe `|measured - theory|_inf / |theory|_inf`.
+    pub acceleration_error: f64,
+}
+
+fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows()).map(|i| m.row(i).iter().copied().collect()).collect()
+}
+
+/// Theory for the probes: `M_tot^-1 A` at the design posture.
+fn g_theory(mech: &Mechanism) -> DMatrix<f64> {
+    let q = &mech.posture;
+    let a = geartrain::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
+    let m_tot = mech.arm.mass_matrix(q)
+        + geartrain::secondary_inertia(&mech.arm, q, &mech.train).expect("analysed train");
+    m_tot.lu().solve(&a).expect("positive definite")
+}
+
+fn probes_from(mech: &Mechanism, probes: &[scenario::Probe]) -> Probes {
+    let theory = g_theory(mech);
+    let n = mech.arm.dof();
+    let mut g = DMatrix::zeros(n, probes.len());
+    let mut error = 0.0f64;
+    for (k, pr) in probes.iter().enumerate() {
+        let acc = DVector::from_column_slice(pr.acceleration.as_deref().expect("free probe"));
+        g.set_column(k, &(&acc / pr.torque));
+        let th = theory.column(k);
+        error = error.max((g.column(k) - th).amax() / th.amax());
+    }
+    Probes {
+        capacity_measured: g.singular_values().min(),
+        capacity_theory: theory.singular_values().min(),
+        g_measured: rows(&g),
+        g_theory: rows(&theory),
+        acceleration_error: error,
+    }
+}
+
+/// Structure matrix measured with held joints.
+#[derive(Clone, Debug, Serialize)]
+pub struct Structure {
+    /// Measured A (rows joints), N m per N m.
+    pub measured: Vec<Vec<f64>>,
+    /// Designed A.
+    pub designed: Vec<Vec<f64>>,
+    /// Largest deviation from the designed A: relative on its non-zeros, relative to its
+    /// largest element on its zeros.
+    pub deviation: f64,
+}
+
+/// Deviation of `m` from `d`: relative on non-zeros, relative to the largest |d| on zeros.
+fn deviation(m: &DMatrix<f64>, d: &DMatrix<f64>) -> f64 {
+    let scale = d.amax();
+    m.iter()
+        .zip(d.iter())
+        .map(|(x, y)| if *y != 0.0 { (x - y).abs() / y.abs() } else { x.abs() / scale })
+        .fold(0.0, f64::max)
+}
+
+/// Probe jobs for a prepared mechanism: one per motor.
+fn probe_jobs<'a>(
+    p: &'a Prepared,
+    held: bool,
+) -> Vec<Box<dyn FnOnce() -> Result<scenario::Probe, Divergence> + Send + 'a>> {
+    (0..p.mech.train.motors.len())
+        .map(|k| {
+            Box::new(move || scenario::probe(p, k, held))
+                as Box<dyn FnOnce() -> Result<scenario::Probe, Divergence> + Send + 'a>
+        })
+        .collect()
+}
+
+/// The `accel` scenario: one free probe per motor.
+pub fn accel(p: &Prepared) -> Result<Probes, Divergence> {
+    let probes = parallel(probe_jobs(p, false)).into_iter().collect::<Result<Vec<_>, _>>()?;
+    Ok(probes_from(&p.mech, &probes))
+}
+
+/// The `structure` scenario: one held probe per motor, compared with `designed` (rows).
+pub fn structure(p: &Prepared, designed: &DMatrix<f64>) -> Result<Structure, Divergence> {
+    let probes = parallel(probe_jobs(p, true)).into_iter().collect::<Result<Vec<_>, _>>()?;
+    let n = p.mech.arm.dof();
+    let mut a = DMatrix::zeros(n, probes.len());
+    for (k, pr) in probes.iter().enumerate() {
+        let h = DVector::from_column_slice(pr.holding_torque.as_deref().expect("held probe"));
+        a.set_column(k, &(-h / pr.torque));
+    }
+    Ok(Structure {
+        deviation: deviation(&a, designed),
+        measured: rows(&a),
+        designed: rows(designed),
+    })
+}
+
+/// Measured capacity of the design with every ratio scaled.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScaledCapacity {
+    /// Scale of every element of A.
+    pub scale: f64,
+    /// Measured and theoretical capacity, rad/s^2 per N m.
+    pub measured: f64,
+    /// Theory.
+    pub theory: f64,
+}
+
+/// The design with every gear ratio (every element of A) scaled by `scale`.
+pub fn scaled_design(design: &Design, scale: f64) -> Design {
+    let mut d = design.clone();
+    for row in &mut d.structure_matrix {
+        for x in row.iter_mut() {
+            *x *= scale;
+        }
+    }
+    d
+}
+
+/// Everything `rbr verify` measured, and its verdicts.
+#[derive(Clone, Debug, Serialize)]
+pub struct Verification {
+    /// Model name.
+    pub model: String,
+    /// Structure label.
+    pub label: String,
+    /// Mesh modes with the geometric stiffness, Hz.
+    pub geometric_modes: scenario::Modes,
+    /// Mesh modes as simulated, Hz.
+    pub simulated_modes: scenario::Modes,
+    /// Cap on each mesh's own frequency, rad/s (None: geometric stiffness).
+    pub frequency_cap: Option<f64>,
+    /// Time step, s.
+    pub dt: f64,
+    /// Controller bandwidth, Hz.
+    pub bandwidth: f64,
+    /// Backlash of every mesh, m (smallest, largest).
+    pub backlash: (f64, f64),
+    /// Tracking scenarios.
+    pub tracking: Option<Tracking>,
+    /// `accel`.
+    pub accel: Option<Probes>,
+    /// `structure`.
+    pub structure: Option<Structure>,
+    /// Capacity of the design scaled by 0.7 and 1.4.
+    pub scaled: Option<Vec<ScaledCapacity>>,
+    /// The verdicts.
+    pub verdicts: Vec<Verdict>,
+    /// Wall time, s.
+    pub wall_time: f64,
+}
+
+/// Error of a verification: bad input or a diverging run.
+#[derive(Debug)]
+pub enum VerifyError {
+    /// The model cannot be laid out.
+    Input(crate::error::InputError),
+    /// A run diverged.
+    Divergence(Divergence),
+}
+
+impl From<Divergence> for VerifyError {
+    fn from(d: Divergence) -> Self {
+        VerifyError::Divergence(d)
+    }
+}
+
+/// Verify a design: lay out the train, prepare it, run every scenario and judge.
+pub fn verify(
+    model: &crate::model::Model,
+    design: &Design,
+    progress: &dyn Fn(&str),
+) -> Result<Verification, VerifyError> {
+    let start = std::time::Instant::now();
+    let mech = Mechanism::from_design(model, design).map_err(VerifyError::Input)?;
+    let p = Prepared::new(&mech, &Conditions::default());
+    let mut v = Verification::new(&p, progress);
+    v.tracking = Some(tracking(&p, true, true, progress)?);
+    progress("accel and structure probes");
+    v.accel = Some(accel(&p)?);
+    v.structure = Some(structure(&p, &design.a())?);
+    let mut scaled = Vec::new();
+    for scale in [0.7, 1.4] {
+        progress(&format!("capacity of the design with every ratio x{scale}"));
+        let m = Mechanism::from_design(model, &scaled_design(design, scale))
+            .map_err(VerifyError::Input)?;
+        let probes = accel(&Prepared::like(&m, &p))?;
+        scaled.push(ScaledCapacity {
+            scale,
+            measured: probes.capacity_measured,
+            theory: probes.capacity_theory,
+        });
+    }
+    v.scaled = Some(scaled);
+    v.verdicts = verdicts(&v, &p);
+    v.wall_time = start.elapsed().as_secs_f64();
+    Ok(v)
+}
+
+/// Run one named scenario on a mechanism (as read from its URDF) and judge what it can
+/// show. `structure` compares with the train's own structure matrix (the file carries no
+/// design); `failure` also runs `conventional` for its bound.
+pub fn simulate(
+    mech: &Mechanism,
+    scenario: &str,
+    progress: &dyn Fn(&str),
+) -> Result<Verification, Divergence> {
+    let start = std::time::Instant::now();
+    let p = Prepared::new(mech, &Conditions::default());
+    let mut v = Verification::new(&p, progress);
+    match scenario {
+        "reversal" => v.tracking = Some(tracking(&p, false, false, progress)?),
+        "failure" => v.tracking = Some(tracking(&p, true, true, progress)?),
+        "conventional" => v.tracking = Some(tracking(&p, false, true, progress)?),
+        "accel" => v.accel = Some(accel(&p)?),
+        "structure" => {
+            let a = geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train)
+                .expect("analysed train");
+            v.structure = Some(structure(&p, &a)?);
+        }
+        other => panic!("unknown scenario {other}"),
+    }
+    v.verdicts = verdicts(&v, &p);
+    v.wall_time = start.elapsed().as_secs_f64();
+    Ok(v)
+}
+
+impl Verification {
+    fn new(p: &Prepared, progress: &dyn Fn(&str)) -> Verification {
+        let mech = &p.mech;
+        progress(&format!(
+            "{}: {} gears, {} meshes; lowest mesh mode {:.1} Hz geometric, {:.1} Hz simulated; stiffest {:.0} Hz -> dt {:.3e} s",
+            mech.name,
+            mech.train.gears.len(),
+            mech.train.meshes.len(),
+            p.geometric.lowest,
+            p.simulated.lowest,
+            p.simulated.stiffest,
+            p.dt
+        ));
+        let backlash = mech
+            .train
+            .meshes
+            .iter()
+            .map(|m| m.backlash)
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), b| (lo.min(b), hi.max(b)));
+        Verification {
+            model: mech.name.clone(),
+            label: mech.structure.clone(),
+            geometric_modes: p.geometric,
+            simulated_modes: p.simulated,
+            frequency_cap: p.frequency_cap,
+            dt: p.dt,
+            bandwidth: p.conditions.bandwidth,
+            backlash,
+            tracking: None,
+            accel: None,
+            structure: None,
+            scaled: None,
+            verdicts: Vec::new(),
+            wall_time: 0.0,
+        }
+    }
+
+    /// Whether every verdict holds.
+    pub fn passed(&self) -> bool {
+        self.verdicts.iter().all(|v| v.pass)
+    }
+}
+
+fn list(names: &[String], counts: impl Fn(usize) -> bool) -> String {
+    let picked: Vec<&str> = (0..names.len()).filter(|&i| counts(i)).map(|i| names[i].as_str()).collect();
+    if picked.is_empty() { "none".into() } else { picked.join(", ") }
+}
+
+/// Meshes that lost contact or reversed force in a run.
+fn backlash_meshes(names: &[String], s: &RunStats) -> String {
+    list(names, |i| s.contact_losses[i] + s.force_reversals[i] > 0)
+}
+
+/// The verdicts of a verification (those its scenarios support).
+fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
+    let mut out = Vec::new();
+    let mut verdict = |name: &str, pass: bool, figure: f64, bound: f64, detail: String| {
+        out.push(Verdict { name: name.into(), pass, figure, bound, detail });
+    };
+    let ratio = v.simulated_modes.lowest / v.bandwidth;
+    verdict(
+        "mesh modes above the bandwidth",
+        ratio >= p.conditions.mode_margin * (1.0 - 1e-9),
+        ratio,
+        p.conditions.mode_margin,
+        format!(
+            "lowest mesh mode / controller bandwidth: {:.1} Hz / {:.1} Hz (geometric stiffness: lowest {:.1} Hz, stiffest {:.0} Hz; simulated stiffest {:.0} Hz, dt {:.3e} s = 1/{:.0} of its period)",
+            v.simulated_modes.lowest, v.bandwidth, v.geometric_modes.lowest, v.geometric_modes.stiffest,
+            v.simulated_modes.stiffest, v.dt, p.conditions.steps_per_period
+        ),
+    );
+    if let Some(t) = &v.tracking {
+        let r = &t.reversal;
+        verdict(
+            "reversal uses the torque range",
+            r.peak_torque_fraction >= 0.5,
+            r.peak_torque_fraction,
+            0.5,
+            format!(
+                "largest motor command / limit in reversal (amplitude {:.4} rad, {:?} Hz, {:.3} s)",
+                t.trajectory.amplitude[0], t.trajectory.frequency, t.duration
+            ),
+        );
+        let events: usize =
+            r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
+        let fewest_reversals = r.torque_reversals.iter().copied().min().unwrap_or(0);
+        let min_force = r.min_force.iter().copied().fold(f64::INFINITY, f64::min);
+        verdict(
+            "backlash-free",
+            events == 0 && fewest_reversals >= 4,
+            events as f64,
+            0.0,
+            format!(
+                "contact losses + force reversals over {} meshes in reversal (joint torque reversals {:?}, at least 4 each; smallest mesh force {:.3} N; backlash {:.1}-{:.1} um; largest error {:.3e} rad)",
+                r.contact_losses.len(), r.torque_reversals, min_force, v.backlash.0 * 1e6, v.backlash.1 * 1e6, r.max_error
+            ),
+        );
+        if let Some(c) = &t.conventional {
+            let conv_losing = c.contact_losses.iter().filter(|&&x| x > 0).count();
+            verdict(
+                "baseline loses contact",
+                conv_losing > 0 && c.torque_reversals.iter().all(|&x| x > 0),
+                conv_losing as f64,
+                1.0,
+                format!(
+                    "meshes losing contact in conventional (line {} removed; joint torque reversals {:?}): {}",
+                    t.removed_line, c.torque_reversals, backlash_meshes(&t.conventional_meshes, c)
+                ),
+            );
+            let error_ratio = c.max_error / r.max_error;
+            verdict(
+                "baseline error / RBR error",
+                error_ratio >= 5.0,
+                error_ratio,
+                5.0,
+                format!(
+                    "largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
+                    c.max_error, r.max_error, c.rms_error, r.rms_error
+                ),
+            );
+            if let Some(failures) = &t.failures {
+                let worst = failures.iter().map(|f| f.max_error).fold(0.0, f64::max);
+                let bound = FAIL_SAFE_FACTOR * c.max_error;
+                verdict(
+                    "fail-safe",
+                    worst <= bound,
+                    worst,
+                    bound,
+                    format!(
+                        "largest tracking error (rad) after a single motor stops at t = {:.3} s, bound {FAIL_SAFE_FACTOR} x the conventional drive's; meshes then in backlash: {}",
+                        t.failure_time,
+                        failures
+                            .iter()
+                            .enumerate()
+                            .map(|(k, f)| format!(
+                                "motor {} fails: error {:.3e} rad, {} saturated updates, peak command {:.2} of the limit; in backlash: {}",
+                                k + 1, f.max_error, f.saturated, f.peak_torque_fraction, backlash_meshes(&t.meshes, f)
+                            ))
+                            .collect::<Vec<_>>()
+                            .join("; ")
+                    ),
+                );
+            }
+        }
+    }
+    if let Some(s) = &v.structure {
+        verdict(
+            "structure matrix",
+            s.deviation <= 0.01,
+            s.deviation,
+            0.01,
+            "largest deviation of the measured A (held joints, motor probes) from the designed A, relative".into(),
+        );
+    }
+    if let Some(a) = &v.accel {
+        verdict(
+            "acceleration",
+            a.acceleration_error <= 0.01,
+            a.acceleration_error,
+            0.01,
+            format!(
+                "largest |measured - M_tot^-1 A xi| / |M_tot^-1 A xi| over the accel probes; capacity (smallest singular value of G) {:.3} measured, {:.3} theory, rad/s^2 per N m",
+                a.capacity_measured, a.capacity_theory
+            ),
+        );
+        if let Some(scaled) = &v.scaled {
+            let best = scaled.iter().map(|s| s.measured).fold(0.0, f64::max);
+            verdict(
+                "acceleration capacity",
+                a.capacity_measured >= best,
+                a.capacity_measured / best,
+                1.0,
+                format!(
+                    "measured capacity of the design / best of its scalings: {:.3} vs {} rad/s^2 per N m (theory {:.3} vs {})",
+                    a.capacity_measured,
+                    scaled.iter().map(|s| format!("x{}: {:.3}", s.scale, s.measured)).collect::<Vec<_>>().join(", "),
+                    a.capacity_theory,
+                    scaled.iter().map(|s| format!("{:.3}", s.theory)).collect::<Vec<_>>().join(", ")
+                ),
+            );
+        }
+    }
+    out
+}
+
+/// After a failure the RBR drive is a conventional one with backlash: its error may be up
+/// to this multiple of the conventional baseline's.
+const FAIL_SAFE_FACTOR: f64 = 2.0;

@@ -312,3 +312,91 @@ fn bad_command_line_arguments_exit_2() {
         assert!(!stderr(&o).is_empty());
     }
 }
+
+const PAPER_URDF_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/chen-yao-3dof.toml");
+
+fn verdicts(o: &Output) -> Vec<serde_json::Value> {
+    let v: serde_json::Value = serde_json::from_str(&stdout(o)).expect("JSON verdicts");
+    let list = v.as_array().expect("an array").clone();
+    for x in &list {
+        assert!(x["name"].is_string() && x["pass"].is_boolean(), "{x}");
+        assert!(x["figure"].is_number() && x["bound"].is_number(), "{x}");
+    }
+    list
+}
+
+fn verdict<'a>(list: &'a [serde_json::Value], name: &str) -> &'a serde_json::Value {
+    list.iter().find(|x| x["name"] == name).unwrap_or_else(|| panic!("no verdict {name}"))
+}
+
+#[test]
+fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
+    // The paper's model: every verdict present with its figure; the backlash-free, structure
+    // matrix and acceleration verdicts hold; exit 0 exactly when all hold (else 1).
+    let o = rbr(&["verify", PAPER_URDF_MODEL, "--json"]);
+    let list = verdicts(&o);
+    eprintln!("{}", stderr(&o));
+    for name in [
+        "mesh modes above the bandwidth",
+        "reversal uses the torque range",
+        "backlash-free",
+        "baseline loses contact",
+        "baseline error / RBR error",
+        "fail-safe",
+        "structure matrix",
+        "acceleration",
+        "acceleration capacity",
+    ] {
+        eprintln!("{}", verdict(&list, name));
+    }
+    for name in ["backlash-free", "structure matrix", "acceleration", "baseline loses contact"] {
+        assert_eq!(verdict(&list, name)["pass"], true, "{name}");
+    }
+    assert_eq!(verdict(&list, "backlash-free")["figure"], 0.0);
+    let all = list.iter().all(|x| x["pass"] == true);
+    assert_eq!(o.status.code(), Some(if all { 0 } else { 1 }));
+    assert!(stderr(&o).contains("dt "), "progress shows the time step");
+}
+
+#[test]
+fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("paper");
+    let o = rbr(&["design", PAPER_URDF_MODEL, "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = rbr(&["simulate", out.to_str().unwrap(), "--scenario", "reversal", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let list = verdicts(&o);
+    assert_eq!(verdict(&list, "backlash-free")["pass"], true);
+    assert!(verdict(&list, "reversal uses the torque range")["figure"].as_f64().unwrap() >= 0.5);
+    // The URDF file itself works too; an unknown scenario is refused by the parser.
+    let urdf = out.join("mechanism.urdf");
+    let o = rbr(&["simulate", urdf.to_str().unwrap(), "--scenario", "sideways"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("reversal"), "{}", stderr(&o));
+}
+
+#[test]
+fn simulate_rejects_bad_mechanism_files_with_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("paper");
+    assert!(rbr(&["design", PAPER_URDF_MODEL, "-o", out.to_str().unwrap()]).status.success());
+    let text = std::fs::read_to_string(out.join("mechanism.urdf")).unwrap();
+    // A mesh naming a missing link, a non-positive stiffness.
+    let first_mesh = text.find("<rbr:mesh").unwrap();
+    let carrier = text[first_mesh..].find("carrier=\"").unwrap() + first_mesh + 9;
+    let end = text[carrier..].find('"').unwrap() + carrier;
+    let missing = format!("{}nowhere{}", &text[..carrier], &text[end..]);
+    let stiff = text[first_mesh..].find("stiffness=\"").unwrap() + first_mesh + 11;
+    let stiff_end = text[stiff..].find('"').unwrap() + stiff;
+    let soft = format!("{}-1{}", &text[..stiff], &text[stiff_end..]);
+    for (bad, expect) in [(missing, "nowhere"), (soft, "stiffness")] {
+        let f = dir.path().join("bad.urdf");
+        std::fs::write(&f, bad).unwrap();
+        let o = rbr(&["simulate", f.to_str().unwrap(), "--scenario", "accel"]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(expect) && stderr(&o).contains("bad.urdf"), "{}", stderr(&o));
+    }
+    let o = rbr(&["simulate", dir.path().join("absent").to_str().unwrap(), "--scenario", "accel"]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -1,8 +1,13 @@
-//! Tracking runs in rapier with the RBR torque distribution.
+//! Scenario runs in rapier with the RBR torque distribution: the reversal trajectory keeps
+//! every mesh on its flank while every joint torque reverses; the conventional baseline
+//! (one line removed, two-way motors) loses contact; probes measure A and M_tot^-1 A.
 
-use rbr::scenario::{self, Tracking};
+use rbr::scenario::{self, Allocation, Conditions, Prepared, Sinusoid};
+use rbr::verify;
 mod common;
-use common::mechanism;
+use common::{mechanism, mechanism_of};
+
+fn no_progress(_: &str) {}
 
 #[test]
 fn holding_the_design_posture_under_gravity_keeps_every_mesh_loaded() {
@@ -10,11 +15,8 @@ fn holding_the_design_posture_under_gravity_keeps_every_mesh_loaded() {
     // its posture under gravity (the static preload start is an exact equilibrium) and no
     // mesh leaves its flank.
     let mech = mechanism("planar-2dof");
-    let run = scenario::track(
-        &mech,
-        &Tracking::sinusoid(vec![0.0, 0.0], vec![3.0, 2.5], 0.2),
-    )
-    .unwrap();
+    let p = Prepared::new(&mech, &Conditions::default());
+    let run = scenario::track(&p, Sinusoid::hold(2), Allocation::Redundant, 0.1).unwrap();
     assert!(run.max_error < 1e-9, "{run:?}");
     assert!(
         run.contact_losses.iter().all(|&c| c == 0) && run.force_reversals.iter().all(|&c| c == 0),
@@ -28,11 +30,17 @@ fn holding_the_design_posture_under_gravity_keeps_every_mesh_loaded() {
 fn a_diverging_run_stops_naming_the_time_and_the_quantity() {
     // One step per period of the stiffest mesh mode: explicit integration blows up.
     let mech = mechanism("planar-2dof");
-    let tracking = Tracking {
+    let conditions = Conditions {
         steps_per_period: 1.0,
-        ..Tracking::sinusoid(vec![0.1, 0.1], vec![3.0, 2.5], 0.05)
+        ..Conditions::default()
     };
-    let err = scenario::track(&mech, &tracking).unwrap_err();
+    let p = Prepared::new(&mech, &conditions);
+    let traj = Sinusoid {
+        amplitude: vec![0.05, 0.05],
+        frequency: vec![5.0, 6.0],
+        ramp: 0.01,
+    };
+    let err = scenario::track(&p, traj, Allocation::Redundant, 0.05).unwrap_err();
     let text = err.to_string();
     eprintln!("{text}");
     assert!(
@@ -40,4 +48,64 @@ fn a_diverging_run_stops_naming_the_time_and_the_quantity() {
         "{text}"
     );
     assert!(err.time > 0.0 && err.time < 0.05);
+}
+
+#[test]
+fn softened_meshes_keep_the_lowest_mode_at_the_margin_and_set_the_time_step() {
+    // The paper's train: geometric lowest mesh mode 157.5 Hz; softened to exactly
+    // margin x bandwidth, dt = 1/(20 f_stiffest).
+    let mech = mechanism("chen-yao-3dof");
+    let c = Conditions::default();
+    let p = Prepared::new(&mech, &c);
+    assert!((p.geometric.lowest - 157.5).abs() < 0.5, "{:?}", p.geometric);
+    let target = c.mode_margin * c.bandwidth;
+    assert!((p.simulated.lowest - target).abs() < 1e-6 * target, "{:?}", p.simulated);
+    assert!((p.dt * p.simulated.stiffest * c.steps_per_period - 1.0).abs() < 1e-12);
+    assert!(p.mech.train.meshes.iter().zip(&mech.train.meshes).all(|(s, g)| s.stiffness <= g.stiffness));
+    // Backlash untouched.
+    assert!(p.mech.train.meshes.iter().zip(&mech.train.meshes).all(|(s, g)| s.backlash == g.backlash));
+}
+
+#[test]
+fn reversal_is_backlash_free_and_the_conventional_baseline_is_not() {
+    // Paper's 3-dof design and the planar 2-dof model: during `reversal` every joint's
+    // resultant torque reverses at least 4 times, some motor uses at least half its range,
+    // and no mesh loses contact or reverses its force. The conventional drive (one line
+    // removed, n two-way motors) on the same trajectory loses contact on meshes of every
+    // joint whose torque reverses.
+    for name in ["chen-yao-3dof", "planar-2dof"] {
+        let mech = mechanism(name);
+        let p = Prepared::new(&mech, &Conditions::default());
+        let t = verify::tracking(&p, false, true, &no_progress).unwrap();
+        let r = &t.reversal;
+        eprintln!(
+            "{name}: reversals {:?}, peak {:.3}, error {:.3e}; conventional losses {:?}, error {:.3e}",
+            r.torque_reversals, r.peak_torque_fraction, r.max_error,
+            t.conventional.as_ref().unwrap().contact_losses, t.conventional.as_ref().unwrap().max_error
+        );
+        assert!(r.torque_reversals.iter().all(|&k| k >= 4), "{name}: {r:?}");
+        assert!(r.peak_torque_fraction >= 0.5, "{name}: {r:?}");
+        assert!(r.contact_losses.iter().all(|&k| k == 0), "{name}: {r:?}");
+        assert!(r.force_reversals.iter().all(|&k| k == 0), "{name}: {r:?}");
+        assert!(r.min_force.iter().all(|&f| f > 0.0 && f.is_finite()), "{name}: {r:?}");
+        let c = t.conventional.as_ref().unwrap();
+        assert!(c.torque_reversals.iter().all(|&k| k >= 4), "{name}: {c:?}");
+        assert!(c.contact_losses.iter().any(|&k| k > 0), "{name}: {c:?}");
+        assert!(c.max_error > 2.0 * r.max_error, "{name}: {} vs {}", c.max_error, r.max_error);
+    }
+}
+
+#[test]
+fn probes_measure_the_structure_matrix_and_the_acceleration_map() {
+    // Held joints: the springs' torque balances A xi_probe (statics: the teeth's ratios)
+    // within 1% of the designed A. Free joints: accelerations within 1% of M_tot^-1 A xi.
+    let (_, design, mech) = mechanism_of("chen-yao-3dof");
+    let p = Prepared::new(&mech, &Conditions::default());
+    let s = verify::structure(&p, &design.a()).unwrap();
+    eprintln!("measured A {:?}, deviation {:.3e}", s.measured, s.deviation);
+    assert!(s.deviation < 0.01, "{s:?}");
+    let a = verify::accel(&p).unwrap();
+    eprintln!("acceleration error {:.3e}, capacity {:.2} vs {:.2}", a.acceleration_error, a.capacity_measured, a.capacity_theory);
+    assert!(a.acceleration_error < 0.01, "{a:?}");
+    assert!((a.capacity_measured - a.capacity_theory).abs() < 0.01 * a.capacity_theory);
 }
