@@ -87,6 +87,21 @@ fn simulation(c: &mut Criterion) {
             }
         })
     });
+    // Wall time per simulated second: a 10 ms slice of the reversal scenario (controller,
+    // meshes, motors) at the prepared time step, to set against the bare steps above.
+    let prepared = rbr::scenario::Prepared::new(&mech, &rbr::scenario::Conditions::default());
+    let (traj, _) = rbr::verify::reversal_trajectory(&prepared);
+    c.bench_function("reversal, 10 ms simulated, chen-yao-3dof", |b| {
+        b.iter(|| {
+            rbr::scenario::track(
+                &prepared,
+                traj.clone(),
+                rbr::scenario::Allocation::Redundant,
+                0.01,
+            )
+            .expect("stable")
+        })
+    });
 }
 
 criterion_group! {

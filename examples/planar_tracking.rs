@@ -12,16 +12,26 @@ fn main() {
     let amp: f64 = args.get(2).map_or(0.05, |a| a.parse().unwrap());
     let duration: f64 = args.get(3).map_or(0.3, |a| a.parse().unwrap());
     let base: f64 = args.get(4).map_or(5.0, |a| a.parse().unwrap());
-    let model = rbr::model::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/{name}.toml")))
-        .expect("shipped model");
+    let model = rbr::model::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/{name}.toml")),
+    )
+    .expect("shipped model");
     let design = rbr::design::design(&model).expect("design");
     let mech = Mechanism::from_design(&model, &design).expect("layout");
     let prepared = Prepared::new(&mech, &Conditions::default());
-    println!("geometric {:?}, simulated {:?}, dt {:.3e}", prepared.geometric, prepared.simulated, prepared.dt);
+    println!(
+        "geometric {:?}, simulated {:?}, dt {:.3e}",
+        prepared.geometric, prepared.simulated, prepared.dt
+    );
     let n = mech.arm.dof();
-    let traj = Sinusoid { amplitude: vec![amp; n], frequency: (0..n).map(|j| base * (1.0 + 0.2 * j as f64)).collect(), ramp: 0.05 };
+    let traj = Sinusoid {
+        amplitude: vec![amp; n],
+        frequency: (0..n).map(|j| base * (1.0 + 0.2 * j as f64)).collect(),
+        ramp: 0.05,
+    };
     let t0 = std::time::Instant::now();
-    let run = scenario::track(&prepared, traj, Allocation::Redundant, duration).expect("a stable run");
+    let run =
+        scenario::track(&prepared, traj, Allocation::Redundant, duration).expect("a stable run");
     println!("wall {:?}", t0.elapsed());
     println!(
         "largest tracking error {:.3e} rad (rms {:.3e}), peak motor command {:.3} of its limit",

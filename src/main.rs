@@ -137,8 +137,16 @@ fn finish(v: &rbr::verify::Verification, json: bool) -> Result<(), Failure> {
     if v.passed() {
         Ok(())
     } else {
-        let failed: Vec<&str> = v.verdicts.iter().filter(|x| !x.pass).map(|x| x.name.as_str()).collect();
-        Err(Failure::Verdict(format!("verdicts failing: {}", failed.join(", "))))
+        let failed: Vec<&str> = v
+            .verdicts
+            .iter()
+            .filter(|x| !x.pass)
+            .map(|x| x.name.as_str())
+            .collect();
+        Err(Failure::Verdict(format!(
+            "verdicts failing: {}",
+            failed.join(", ")
+        )))
     }
 }
 

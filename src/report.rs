@@ -607,8 +607,17 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         "{} ({}): simulated in rapier3d-f64, dt {:.3e} s, controller bandwidth {:.1} Hz\n\n",
         v.model, v.label, v.dt, v.bandwidth
     );
-    let width = v.verdicts.iter().map(|x| x.name.len()).max().unwrap_or(0).max(7);
-    s += &format!("{:<width$}  {:<4}  {:>12}  {:>12}\n", "verdict", "", "figure", "bound");
+    let width = v
+        .verdicts
+        .iter()
+        .map(|x| x.name.len())
+        .max()
+        .unwrap_or(0)
+        .max(7);
+    s += &format!(
+        "{:<width$}  {:<4}  {:>12}  {:>12}\n",
+        "verdict", "", "figure", "bound"
+    );
     for x in &v.verdicts {
         s += &format!(
             "{:<width$}  {:<4}  {:>12.4e}  {:>12.4e}\n",

@@ -160,7 +160,8 @@ impl Prepared {
 /// structure matrix (largest smallest-to-largest singular value ratio). Returns the
 /// mechanism and the removed line (1-based).
 pub fn conventional(mech: &Mechanism) -> (Mechanism, usize) {
-    let a = geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train).expect("analysed train");
+    let a =
+        geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train).expect("analysed train");
     let conditioning = |k: usize| {
         let cols: Vec<usize> = (0..a.ncols()).filter(|&c| c != k).collect();
         let s = a.select_columns(&cols).singular_values();
@@ -280,7 +281,9 @@ impl Controller {
                 crate::design::null_vector(&a, &direction),
             ),
             Allocation::Conventional => (
-                a.clone().try_inverse().expect("a non-singular conventional drive"),
+                a.clone()
+                    .try_inverse()
+                    .expect("a non-singular conventional drive"),
                 DVector::zeros(a.ncols()),
             ),
         };
@@ -294,7 +297,12 @@ impl Controller {
             .train
             .motors
             .iter()
-            .map(|m| n + free.iter().position(|&g| g == m.rotor).expect("rotors turn"))
+            .map(|m| {
+                n + free
+                    .iter()
+                    .position(|&g| g == m.rotor)
+                    .expect("rotors turn")
+            })
             .collect();
         let unit_force = simulation::static_mesh_forces(mech, &ones);
         Controller {
@@ -332,7 +340,10 @@ impl Controller {
         self.failed = Some(k);
         let mut a = self.a.clone();
         a.column_mut(k).fill(0.0);
-        self.rate_map = a.transpose().pseudo_inverse(1e-12).expect("the rest is non-singular");
+        self.rate_map = a
+            .transpose()
+            .pseudo_inverse(1e-12)
+            .expect("the rest is non-singular");
     }
 
     /// Joint torques for the reference at time t (computed torque + PD), and the gears'
@@ -377,7 +388,10 @@ impl Controller {
             // The remaining n lines form a conventional drive, two-way.
             let cols: Vec<usize> = (0..self.a.ncols()).filter(|&c| c != k).collect();
             let rest = self.a.select_columns(&cols);
-            let x = rest.lu().solve(tau).unwrap_or_else(|| DVector::zeros(cols.len()));
+            let x = rest
+                .lu()
+                .solve(tau)
+                .unwrap_or_else(|| DVector::zeros(cols.len()));
             let mut xi = DVector::zeros(self.a.ncols());
             for (i, &c) in cols.iter().enumerate() {
                 xi[c] = x[i];
@@ -402,7 +416,9 @@ impl Controller {
         }
         let d = drive::distribute(&self.pinv, &self.xi0, &self.dir, &need, &self.limit, tau);
         let decay = (-dt_update / hold).exp();
-        self.held_lambda = d.lambda.max(self.held_lambda * decay + d.lambda * (1.0 - decay));
+        self.held_lambda = d
+            .lambda
+            .max(self.held_lambda * decay + d.lambda * (1.0 - decay));
         &d.xi + &self.xi0 * (self.held_lambda - d.lambda)
     }
 }
@@ -501,11 +517,20 @@ impl<'a> Tracker<'a> {
         let (tau, inertia, desired) =
             controller.joint_torques(mech, &c.gravity, &trajectory, &q0, &DVector::zeros(n), 0.0);
         let xi = controller.distribute(mech, &tau, &inertia, 0.0, c.preload_hold);
-        let start =
-            simulation::preload_displacement(mech, &simulation::static_mesh_forces(mech, xi.as_slice()));
+        let start = simulation::preload_displacement(
+            mech,
+            &simulation::static_mesh_forces(mech, xi.as_slice()),
+        );
         let mut world = World::new(mech, &mech.posture, c.gravity, prepared.dt, 1);
         world.displace(&start);
-        Self::assemble(prepared, trajectory, world, controller, 0, Command { tau, xi, desired })
+        Self::assemble(
+            prepared,
+            trajectory,
+            world,
+            controller,
+            0,
+            Command { tau, xi, desired },
+        )
     }
 
     fn assemble(
@@ -530,7 +555,8 @@ impl<'a> Tracker<'a> {
                     unidirectional,
                 })
                 .collect(),
-            drive: DriveTrain::new(mech, &simulation::design_positions(mech)).expect("analysed train"),
+            drive: DriveTrain::new(mech, &simulation::design_positions(mech))
+                .expect("analysed train"),
             every: ((prepared.conditions.control_period / prepared.dt).round() as usize).max(1),
             applied: vec![0.0; mech.train.motors.len()],
             joint_torque: DVector::zeros(n),

@@ -377,8 +377,7 @@ impl DriveTrain {
             )?;
             let rb = mech.train.gears[gb].wheels[m.b.1].pitch_radius();
             // Damping from the damping ratio of the two gears' axial inertias on the line of action.
-            let damping =
-                2.0 * m.damping_ratio * (m.stiffness * mech.train.mesh_inertia(m)).sqrt();
+            let damping = 2.0 * m.damping_ratio * (m.stiffness * mech.train.mesh_inertia(m)).sqrt();
             let element = MeshElement {
                 ratio: m.ratio,
                 radius_b: rb,

@@ -18,7 +18,9 @@
 use crate::design::Design;
 use crate::geartrain;
 use crate::mechanism::Mechanism;
-use crate::scenario::{self, Allocation, Conditions, Divergence, Prepared, RunStats, Sinusoid, Tracker};
+use crate::scenario::{
+    self, Allocation, Conditions, Divergence, Prepared, RunStats, Sinusoid, Tracker,
+};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -74,7 +76,9 @@ pub fn reversal_trajectory(p: &Prepared) -> (Sinusoid, f64) {
 
 /// Run jobs on every core (at most `available_parallelism` threads), results in job order.
 fn parallel<'a, T: Send>(jobs: Vec<Box<dyn FnOnce() -> T + Send + 'a>>) -> Vec<T> {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(jobs.len().max(1));
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(jobs.len().max(1));
     let queue = std::sync::Mutex::new(jobs.into_iter().enumerate().collect::<Vec<_>>());
     let results = std::sync::Mutex::new(Vec::new());
     std::thread::scope(|s| {
@@ -142,7 +146,11 @@ pub fn tracking(
             let mut tracker = Tracker::new(p, traj.clone(), Allocation::Redundant);
             tracker.run(half, &mut |_| {})?;
             let at = tracker.time();
-            let motors = if failures { p.mech.train.motors.len() } else { 0 };
+            let motors = if failures {
+                p.mech.train.motors.len()
+            } else {
+                0
+            };
             let forks: Vec<Tracker> = (0..motors)
                 .map(|k| {
                     let mut f = tracker.fork();
@@ -183,7 +191,12 @@ pub fn tracking(
         conventional,
         removed_line,
         meshes: p.mech.train.meshes.iter().map(|m| m.name.clone()).collect(),
-        conventional_meshes: conv_mech.train.meshes.iter().map(|m| m.name.clone()).collect(),
+        conventional_meshes: conv_mech
+            .train
+            .meshes
+            .iter()
+            .map(|m| m.name.clone())
+            .collect(),
     })
 }
 
@@ -203,7 +216,9 @@ pub struct Probes {
 }
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|i| m.row(i).iter().copied().collect()).collect()
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
 }
 
 /// Theory for the probes: `M_tot^-1 A` at the design posture.
@@ -252,7 +267,13 @@ fn deviation(m: &DMatrix<f64>, d: &DMatrix<f64>) -> f64 {
     let scale = d.amax();
     m.iter()
         .zip(d.iter())
-        .map(|(x, y)| if *y != 0.0 { (x - y).abs() / y.abs() } else { x.abs() / scale })
+        .map(|(x, y)| {
+            if *y != 0.0 {
+                (x - y).abs() / y.abs()
+            } else {
+                x.abs() / scale
+            }
+        })
         .fold(0.0, f64::max)
 }
 
@@ -271,13 +292,17 @@ fn probe_jobs<'a>(
 
 /// The `accel` scenario: one free probe per motor.
 pub fn accel(p: &Prepared) -> Result<Probes, Divergence> {
-    let probes = parallel(probe_jobs(p, false)).into_iter().collect::<Result<Vec<_>, _>>()?;
+    let probes = parallel(probe_jobs(p, false))
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(probes_from(&p.mech, &probes))
 }
 
 /// The `structure` scenario: one held probe per motor, compared with `designed` (rows).
 pub fn structure(p: &Prepared, designed: &DMatrix<f64>) -> Result<Structure, Divergence> {
-    let probes = parallel(probe_jobs(p, true)).into_iter().collect::<Result<Vec<_>, _>>()?;
+    let probes = parallel(probe_jobs(p, true))
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()?;
     let n = p.mech.arm.dof();
     let mut a = DMatrix::zeros(n, probes.len());
     for (k, pr) in probes.iter().enumerate() {
@@ -439,7 +464,9 @@ impl Verification {
             .meshes
             .iter()
             .map(|m| m.backlash)
-            .fold((f64::INFINITY, 0.0f64), |(lo, hi), b| (lo.min(b), hi.max(b)));
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), b| {
+                (lo.min(b), hi.max(b))
+            });
         Verification {
             model: mech.name.clone(),
             label: mech.structure.clone(),
@@ -465,8 +492,15 @@ impl Verification {
 }
 
 fn list(names: &[String], counts: impl Fn(usize) -> bool) -> String {
-    let picked: Vec<&str> = (0..names.len()).filter(|&i| counts(i)).map(|i| names[i].as_str()).collect();
-    if picked.is_empty() { "none".into() } else { picked.join(", ") }
+    let picked: Vec<&str> = (0..names.len())
+        .filter(|&i| counts(i))
+        .map(|i| names[i].as_str())
+        .collect();
+    if picked.is_empty() {
+        "none".into()
+    } else {
+        picked.join(", ")
+    }
 }
 
 /// Meshes that lost contact or reversed force in a run.
@@ -478,7 +512,13 @@ fn backlash_meshes(names: &[String], s: &RunStats) -> String {
 fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
     let mut out = Vec::new();
     let mut verdict = |name: &str, pass: bool, figure: f64, bound: f64, detail: String| {
-        out.push(Verdict { name: name.into(), pass, figure, bound, detail });
+        out.push(Verdict {
+            name: name.into(),
+            pass,
+            figure,
+            bound,
+            detail,
+        });
     };
     let ratio = v.simulated_modes.lowest / v.bandwidth;
     verdict(
@@ -488,8 +528,13 @@ fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
         p.conditions.mode_margin,
         format!(
             "lowest mesh mode / controller bandwidth: {:.1} Hz / {:.1} Hz (geometric stiffness: lowest {:.1} Hz, stiffest {:.0} Hz; simulated stiffest {:.0} Hz, dt {:.3e} s = 1/{:.0} of its period)",
-            v.simulated_modes.lowest, v.bandwidth, v.geometric_modes.lowest, v.geometric_modes.stiffest,
-            v.simulated_modes.stiffest, v.dt, p.conditions.steps_per_period
+            v.simulated_modes.lowest,
+            v.bandwidth,
+            v.geometric_modes.lowest,
+            v.geometric_modes.stiffest,
+            v.simulated_modes.stiffest,
+            v.dt,
+            p.conditions.steps_per_period
         ),
     );
     if let Some(t) = &v.tracking {
@@ -515,7 +560,12 @@ fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
             0.0,
             format!(
                 "contact losses + force reversals over {} meshes in reversal (joint torque reversals {:?}, at least 4 each; smallest mesh force {:.3} N; backlash {:.1}-{:.1} um; largest error {:.3e} rad)",
-                r.contact_losses.len(), r.torque_reversals, min_force, v.backlash.0 * 1e6, v.backlash.1 * 1e6, r.max_error
+                r.contact_losses.len(),
+                r.torque_reversals,
+                min_force,
+                v.backlash.0 * 1e6,
+                v.backlash.1 * 1e6,
+                r.max_error
             ),
         );
         if let Some(c) = &t.conventional {
@@ -527,7 +577,9 @@ fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
                 1.0,
                 format!(
                     "meshes losing contact in conventional (line {} removed; joint torque reversals {:?}): {}",
-                    t.removed_line, c.torque_reversals, backlash_meshes(&t.conventional_meshes, c)
+                    t.removed_line,
+                    c.torque_reversals,
+                    backlash_meshes(&t.conventional_meshes, c)
                 ),
             );
             let error_ratio = c.max_error / r.max_error;
@@ -596,9 +648,17 @@ fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
                 format!(
                     "measured capacity of the design / best of its scalings: {:.3} vs {} rad/s^2 per N m (theory {:.3} vs {})",
                     a.capacity_measured,
-                    scaled.iter().map(|s| format!("x{}: {:.3}", s.scale, s.measured)).collect::<Vec<_>>().join(", "),
+                    scaled
+                        .iter()
+                        .map(|s| format!("x{}: {:.3}", s.scale, s.measured))
+                        .collect::<Vec<_>>()
+                        .join(", "),
                     a.capacity_theory,
-                    scaled.iter().map(|s| format!("{:.3}", s.theory)).collect::<Vec<_>>().join(", ")
+                    scaled
+                        .iter()
+                        .map(|s| format!("{:.3}", s.theory))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             );
         }

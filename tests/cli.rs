@@ -326,7 +326,9 @@ fn verdicts(o: &Output) -> Vec<serde_json::Value> {
 }
 
 fn verdict<'a>(list: &'a [serde_json::Value], name: &str) -> &'a serde_json::Value {
-    list.iter().find(|x| x["name"] == name).unwrap_or_else(|| panic!("no verdict {name}"))
+    list.iter()
+        .find(|x| x["name"] == name)
+        .unwrap_or_else(|| panic!("no verdict {name}"))
 }
 
 #[test]
@@ -349,7 +351,12 @@ fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
     ] {
         eprintln!("{}", verdict(&list, name));
     }
-    for name in ["backlash-free", "structure matrix", "acceleration", "baseline loses contact"] {
+    for name in [
+        "backlash-free",
+        "structure matrix",
+        "acceleration",
+        "baseline loses contact",
+    ] {
         assert_eq!(verdict(&list, name)["pass"], true, "{name}");
     }
     assert_eq!(verdict(&list, "backlash-free")["figure"], 0.0);
@@ -364,11 +371,22 @@ fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
     let out = dir.path().join("paper");
     let o = rbr(&["design", PAPER_URDF_MODEL, "-o", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = rbr(&["simulate", out.to_str().unwrap(), "--scenario", "reversal", "--json"]);
+    let o = rbr(&[
+        "simulate",
+        out.to_str().unwrap(),
+        "--scenario",
+        "reversal",
+        "--json",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let list = verdicts(&o);
     assert_eq!(verdict(&list, "backlash-free")["pass"], true);
-    assert!(verdict(&list, "reversal uses the torque range")["figure"].as_f64().unwrap() >= 0.5);
+    assert!(
+        verdict(&list, "reversal uses the torque range")["figure"]
+            .as_f64()
+            .unwrap()
+            >= 0.5
+    );
     // The URDF file itself works too; an unknown scenario is refused by the parser.
     let urdf = out.join("mechanism.urdf");
     let o = rbr(&["simulate", urdf.to_str().unwrap(), "--scenario", "sideways"]);
@@ -380,7 +398,11 @@ fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
 fn simulate_rejects_bad_mechanism_files_with_exit_2() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("paper");
-    assert!(rbr(&["design", PAPER_URDF_MODEL, "-o", out.to_str().unwrap()]).status.success());
+    assert!(
+        rbr(&["design", PAPER_URDF_MODEL, "-o", out.to_str().unwrap()])
+            .status
+            .success()
+    );
     let text = std::fs::read_to_string(out.join("mechanism.urdf")).unwrap();
     // A mesh naming a missing link, a non-positive stiffness.
     let first_mesh = text.find("<rbr:mesh").unwrap();
@@ -395,8 +417,17 @@ fn simulate_rejects_bad_mechanism_files_with_exit_2() {
         std::fs::write(&f, bad).unwrap();
         let o = rbr(&["simulate", f.to_str().unwrap(), "--scenario", "accel"]);
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-        assert!(stderr(&o).contains(expect) && stderr(&o).contains("bad.urdf"), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains(expect) && stderr(&o).contains("bad.urdf"),
+            "{}",
+            stderr(&o)
+        );
     }
-    let o = rbr(&["simulate", dir.path().join("absent").to_str().unwrap(), "--scenario", "accel"]);
+    let o = rbr(&[
+        "simulate",
+        dir.path().join("absent").to_str().unwrap(),
+        "--scenario",
+        "accel",
+    ]);
     assert_eq!(o.status.code(), Some(2));
 }

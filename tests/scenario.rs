@@ -57,13 +57,35 @@ fn softened_meshes_keep_the_lowest_mode_at_the_margin_and_set_the_time_step() {
     let mech = mechanism("chen-yao-3dof");
     let c = Conditions::default();
     let p = Prepared::new(&mech, &c);
-    assert!((p.geometric.lowest - 157.5).abs() < 0.5, "{:?}", p.geometric);
+    assert!(
+        (p.geometric.lowest - 157.5).abs() < 0.5,
+        "{:?}",
+        p.geometric
+    );
     let target = c.mode_margin * c.bandwidth;
-    assert!((p.simulated.lowest - target).abs() < 1e-6 * target, "{:?}", p.simulated);
+    assert!(
+        (p.simulated.lowest - target).abs() < 1e-6 * target,
+        "{:?}",
+        p.simulated
+    );
     assert!((p.dt * p.simulated.stiffest * c.steps_per_period - 1.0).abs() < 1e-12);
-    assert!(p.mech.train.meshes.iter().zip(&mech.train.meshes).all(|(s, g)| s.stiffness <= g.stiffness));
+    assert!(
+        p.mech
+            .train
+            .meshes
+            .iter()
+            .zip(&mech.train.meshes)
+            .all(|(s, g)| s.stiffness <= g.stiffness)
+    );
     // Backlash untouched.
-    assert!(p.mech.train.meshes.iter().zip(&mech.train.meshes).all(|(s, g)| s.backlash == g.backlash));
+    assert!(
+        p.mech
+            .train
+            .meshes
+            .iter()
+            .zip(&mech.train.meshes)
+            .all(|(s, g)| s.backlash == g.backlash)
+    );
 }
 
 #[test]
@@ -80,18 +102,29 @@ fn reversal_is_backlash_free_and_the_conventional_baseline_is_not() {
         let r = &t.reversal;
         eprintln!(
             "{name}: reversals {:?}, peak {:.3}, error {:.3e}; conventional losses {:?}, error {:.3e}",
-            r.torque_reversals, r.peak_torque_fraction, r.max_error,
-            t.conventional.as_ref().unwrap().contact_losses, t.conventional.as_ref().unwrap().max_error
+            r.torque_reversals,
+            r.peak_torque_fraction,
+            r.max_error,
+            t.conventional.as_ref().unwrap().contact_losses,
+            t.conventional.as_ref().unwrap().max_error
         );
         assert!(r.torque_reversals.iter().all(|&k| k >= 4), "{name}: {r:?}");
         assert!(r.peak_torque_fraction >= 0.5, "{name}: {r:?}");
         assert!(r.contact_losses.iter().all(|&k| k == 0), "{name}: {r:?}");
         assert!(r.force_reversals.iter().all(|&k| k == 0), "{name}: {r:?}");
-        assert!(r.min_force.iter().all(|&f| f > 0.0 && f.is_finite()), "{name}: {r:?}");
+        assert!(
+            r.min_force.iter().all(|&f| f > 0.0 && f.is_finite()),
+            "{name}: {r:?}"
+        );
         let c = t.conventional.as_ref().unwrap();
         assert!(c.torque_reversals.iter().all(|&k| k >= 4), "{name}: {c:?}");
         assert!(c.contact_losses.iter().any(|&k| k > 0), "{name}: {c:?}");
-        assert!(c.max_error > 2.0 * r.max_error, "{name}: {} vs {}", c.max_error, r.max_error);
+        assert!(
+            c.max_error > 2.0 * r.max_error,
+            "{name}: {} vs {}",
+            c.max_error,
+            r.max_error
+        );
     }
 }
 
@@ -105,7 +138,10 @@ fn probes_measure_the_structure_matrix_and_the_acceleration_map() {
     eprintln!("measured A {:?}, deviation {:.3e}", s.measured, s.deviation);
     assert!(s.deviation < 0.01, "{s:?}");
     let a = verify::accel(&p).unwrap();
-    eprintln!("acceleration error {:.3e}, capacity {:.2} vs {:.2}", a.acceleration_error, a.capacity_measured, a.capacity_theory);
+    eprintln!(
+        "acceleration error {:.3e}, capacity {:.2} vs {:.2}",
+        a.acceleration_error, a.capacity_measured, a.capacity_theory
+    );
     assert!(a.acceleration_error < 0.01, "{a:?}");
     assert!((a.capacity_measured - a.capacity_theory).abs() < 0.01 * a.capacity_theory);
 }
