@@ -131,12 +131,6 @@ pub struct Design {
     pub passed_over: Vec<(String, String)>,
 }
 
-fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|i| m.row(i).iter().copied().collect())
-        .collect()
-}
-
 /// Design the mechanism of a model: its structure if given, otherwise the first
 /// admissible structure (ranked sparsest, motors nearest the base) that has a
 /// backlash-free inertia-matched solution.
@@ -664,4 +658,11 @@ impl Design {
 /// Matrix from rows.
 pub fn from_rows(r: &[Vec<f64>]) -> DMatrix<f64> {
     DMatrix::from_fn(r.len(), r.first().map_or(0, Vec::len), |i, j| r[i][j])
+}
+
+/// Rows of a matrix (the inverse of [`from_rows`]).
+pub fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
 }

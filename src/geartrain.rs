@@ -232,6 +232,14 @@ pub struct GearTrain {
 }
 
 impl GearTrain {
+    /// Indices of the gears that turn on their bearings (not fixed to them), in train order:
+    /// the gear coordinates of the simulation and the columns of the gear-rate analysis.
+    pub fn free_gears(&self) -> Vec<usize> {
+        (0..self.gears.len())
+            .filter(|&g| !self.gears[g].fixed)
+            .collect()
+    }
+
     /// The two gears' axial inertias reduced to a mesh's line of action, kg:
     /// `1 / (r_a^2 / J_a + r_b^2 / J_b)` (r: pitch radii of the meshing wheels).
     pub fn mesh_inertia(&self, m: &GearMesh) -> f64 {
@@ -848,9 +856,7 @@ pub fn gear_rates(
 ) -> Result<DMatrix<f64>, LayoutError> {
     let n = primary.dof();
     let posed = primary.pose(q);
-    let free: Vec<usize> = (0..train.gears.len())
-        .filter(|&g| !train.gears[g].fixed)
-        .collect();
+    let free = train.free_gears();
     let column = |g: usize| free.iter().position(|&f| f == g);
     let relative =
         |g: usize, carrier: usize| bearing_relative_to_carrier(primary, &posed, train, g, carrier);
@@ -950,7 +956,9 @@ pub fn secondary_inertia(
     ))
 }
 
-fn inertia_from_rates(
+/// Joint-space inertia of the secondary links (kg m^2) from already analysed gear rates
+/// `c` (from [`gear_rates`] at the same posture q).
+pub fn inertia_from_rates(
     primary: &PrimaryArm,
     q: &[f64],
     train: &GearTrain,
@@ -975,6 +983,16 @@ fn inertia_from_rates(
         m += jac.transpose() * s * &jac;
     }
     m
+}
+
+/// Joint-space inertia of the whole mechanism at posture q: `M_p + secondary links`,
+/// kg m^2 (the rigid-mesh model of the drive).
+pub fn total_inertia(
+    primary: &PrimaryArm,
+    q: &[f64],
+    train: &GearTrain,
+) -> Result<DMatrix<f64>, LayoutError> {
+    Ok(primary.mass_matrix(q) + secondary_inertia(primary, q, train)?)
 }
 
 /// The structure matrix the realized teeth give, line by line from the stage ratios

@@ -1,9 +1,13 @@
 //! rbr: drive-train design of redundant-drive backlash-free (RBR) robotic mechanisms
-//! (Chen & Yao, 2000), from structure matrices to gear ratios.
+//! (Chen & Yao, 2000), from structure matrices to gear ratios, gear trains and their
+//! verification in simulation.
 //!
 //! Pipeline stages, one module each: [`structures`] (admissible structure-matrix
-//! patterns), [`model`] (model files), [`design`] (signs and gear ratios), [`report`]
-//! (text and JSON output).
+//! patterns), [`model`] (model files), [`design`] (signs and gear ratios), [`geartrain`]
+//! and [`teeth`] (the gear train laid out on the arm), [`mechanism`] (the URDF with its
+//! gear-mesh elements), [`simulation`] and [`drive`] (the mechanism in rapier, meshes with
+//! backlash, motors), [`scenario`] (prepared drive, tracking runs, probes), [`verify`]
+//! (named scenarios and verdicts), [`report`] (text and JSON output).
 
 pub mod arm;
 pub mod design;

@@ -69,9 +69,9 @@ enum Command {
     Simulate {
         /// Directory holding mechanism.urdf, or the URDF file.
         mechanism: PathBuf,
-        /// reversal, accel, failure, conventional or structure.
-        #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(rbr::verify::SCENARIOS))]
-        scenario: String,
+        /// The scenario to run.
+        #[arg(long, value_enum)]
+        scenario: rbr::verify::Scenario,
         /// Print the verdicts as a JSON array.
         #[arg(long)]
         json: bool,
@@ -176,7 +176,7 @@ fn run(command: Command) -> Result<(), Failure> {
                 mechanism
             };
             let mech = rbr::mechanism::load(&file)?;
-            let v = rbr::verify::simulate(&mech, &scenario, &progress())
+            let v = rbr::verify::simulate(&mech, scenario, &progress())
                 .map_err(|d| Failure::Verdict(format!("error: {d}")))?;
             finish(&v, json)
         }

@@ -573,7 +573,7 @@ pub fn gear_train(
         s,
         "Structure matrix of the gear train (from the graph: fundamental circuits and coaxial conditions):"
     );
-    s += &matrix(&rows_of(&checks.graph_a), "  ", fixed(4));
+    s += &matrix(&crate::design::rows(&checks.graph_a), "  ", fixed(4));
     let _ = writeln!(
         s,
         "  largest relative deviation from the designed A: {:.3}% (tooth-ratio tolerance {:.2}% per stage)",
@@ -589,16 +589,10 @@ pub fn gear_train(
         s,
         "\nJoint-space inertia of the secondary links (rotors, gears), kg m^2:"
     );
-    s += &matrix(&rows_of(&checks.secondary), "  ", sci);
+    s += &matrix(&crate::design::rows(&checks.secondary), "  ", sci);
     let _ = writeln!(s, "M_p + secondary, kg m^2:");
-    s += &matrix(&rows_of(&checks.total), "  ", sci);
+    s += &matrix(&crate::design::rows(&checks.total), "  ", sci);
     s
-}
-
-fn rows_of(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|i| m.row(i).iter().copied().collect())
-        .collect()
 }
 
 /// The verdict table of a verification, then each verdict's detail.

@@ -40,7 +40,8 @@ pub struct Conditions {
 
 impl Default for Conditions {
     /// Gravity 9.81 m/s^2 along -z, 5 Hz bandwidth, 5 kHz control, 20 steps per stiffest
-    /// period, lowest mesh mode >= 10 x bandwidth, 50 ms preload hold.
+    /// period, lowest mesh mode at 20 x bandwidth (10 x is the least allowed; 20 x halves
+    /// the compliance error the rigid-model feedforward leaves), 50 ms preload hold.
     fn default() -> Self {
         Conditions {
             gravity: Vector3::new(0.0, 0.0, -9.81),
@@ -96,9 +97,10 @@ pub struct Prepared {
 /// The mechanism with every mesh's stiffness capped at `cap^2 m_eff` (cap in rad/s).
 fn capped(mech: &Mechanism, cap: f64) -> Mechanism {
     let mut out = mech.clone();
-    let train = mech.train.clone();
-    for m in &mut out.train.meshes {
-        m.stiffness = m.stiffness.min(cap * cap * train.mesh_inertia(m));
+    for (m, geometric) in out.train.meshes.iter_mut().zip(&mech.train.meshes) {
+        m.stiffness = m
+            .stiffness
+            .min(cap * cap * mech.train.mesh_inertia(geometric));
     }
     out
 }
@@ -246,13 +248,13 @@ struct Controller {
     preload: Vec<f64>,
     limit: Vec<f64>,
     allocation: Allocation,
-    /// A failed motor: zero torque; the others share the joint torques two-way.
-    failed: Option<usize>,
     held_lambda: f64,
     kp: f64,
     kd: f64,
     /// Per mesh: static force per unit torque of its line's motor, N per N m.
     unit_force: Vec<f64>,
+    /// Per mesh: the motor (index) of its line.
+    mesh_motor: Vec<usize>,
     /// Generalized-coordinate index of each rotor (its angle relative to its stator).
     rotor_coord: Vec<usize>,
     /// Joint rates from rotor rates, `(A^T)^+` (only working motors).
@@ -288,37 +290,38 @@ impl Controller {
             ),
         };
         let wc = 2.0 * PI * bandwidth;
-        let ones = vec![1.0; mech.train.motors.len()];
-        let free: Vec<usize> = (0..mech.train.gears.len())
-            .filter(|&g| !mech.train.gears[g].fixed)
-            .collect();
-        let n = mech.arm.dof();
-        let rotor_coord = mech
-            .train
+        let train = &mech.train;
+        let rotor_coord = train
             .motors
             .iter()
+            .map(|m| simulation::gear_coordinate(mech, m.rotor).expect("rotors turn"))
+            .collect();
+        let mesh_motor = train
+            .meshes
+            .iter()
             .map(|m| {
-                n + free
+                train
+                    .motors
                     .iter()
-                    .position(|&g| g == m.rotor)
-                    .expect("rotors turn")
+                    .position(|mo| mo.line == m.line)
+                    .expect("a motor per line")
             })
             .collect();
-        let unit_force = simulation::static_mesh_forces(mech, &ones);
+        let unit_force = simulation::static_mesh_forces(mech, &vec![1.0; train.motors.len()]);
         Controller {
+            rate_map: pinv.transpose(),
             pinv,
             xi0,
             dir: direction.iter().map(|&d| f64::from(d)).collect(),
             preload: mech.train.motors.iter().map(|m| m.preload).collect(),
             limit: mech.train.motors.iter().map(|m| m.torque_max).collect(),
             allocation,
-            failed: None,
             held_lambda: f64::NEG_INFINITY,
             kp: wc * wc,
             kd: 2.0 * 0.8 * wc,
             unit_force,
+            mesh_motor,
             rotor_coord,
-            rate_map: a.transpose().pseudo_inverse(1e-12).expect("full row rank"),
             a,
         }
     }
@@ -335,15 +338,20 @@ impl Controller {
         &self.rate_map * rotor_rates
     }
 
-    /// Motor k stops: the joint rates come from the other rotors.
+    /// Motor k stops: the other n form a conventional drive, `xi = A_rest^-1 tau` (zero
+    /// for motor k), driven both ways; the joint rates come from their rotors.
     fn fail(&mut self, k: usize) {
-        self.failed = Some(k);
         let mut a = self.a.clone();
         a.column_mut(k).fill(0.0);
-        self.rate_map = a
-            .transpose()
+        // With column k zero, A^+ is A_rest^-1 with a zero row k (A_rest is non-singular:
+        // the null vector of A has no zero element).
+        self.pinv = a
+            .clone()
             .pseudo_inverse(1e-12)
             .expect("the rest is non-singular");
+        self.rate_map = self.pinv.transpose();
+        self.xi0.fill(0.0);
+        self.allocation = Allocation::Conventional;
     }
 
     /// Joint torques for the reference at time t (computed torque + PD), and the gears'
@@ -361,10 +369,11 @@ impl Controller {
         let desired = DVector::from_column_slice(&mech.posture) + dq;
         let acc = da + (&desired - q) * self.kp + (dv - v) * self.kd;
         let qs = q.as_slice();
+        let rates = geartrain::gear_rates(&mech.arm, qs, &mech.train).expect("analysed train");
         let m_tot = mech.arm.mass_matrix(qs)
-            + geartrain::secondary_inertia(&mech.arm, qs, &mech.train).expect("analysed train");
+            + geartrain::inertia_from_rates(&mech.arm, qs, &mech.train, &rates);
         let tau = m_tot * &acc - simulation::gravity_torques(mech, qs, gravity);
-        let spin = simulation::gear_spin_rates(mech, qs) * &acc;
+        let spin = simulation::gear_spin_rates(mech, qs, rates) * &acc;
         let inertia = mech
             .train
             .gears
@@ -384,33 +393,13 @@ impl Controller {
         dt_update: f64,
         hold: f64,
     ) -> DVector<f64> {
-        if let Some(k) = self.failed {
-            // The remaining n lines form a conventional drive, two-way.
-            let cols: Vec<usize> = (0..self.a.ncols()).filter(|&c| c != k).collect();
-            let rest = self.a.select_columns(&cols);
-            let x = rest
-                .lu()
-                .solve(tau)
-                .unwrap_or_else(|| DVector::zeros(cols.len()));
-            let mut xi = DVector::zeros(self.a.ncols());
-            for (i, &c) in cols.iter().enumerate() {
-                xi[c] = x[i];
-            }
-            return xi;
-        }
         if self.allocation == Allocation::Conventional {
             return &self.pinv * tau;
         }
         // Each motor's preload, raised by what its line's gears take before each mesh.
         let free_inertia = simulation::mesh_forces(mech, &vec![0.0; self.dir.len()], inertia);
         let mut need = self.preload.clone();
-        for (i, m) in mech.train.meshes.iter().enumerate() {
-            let k = mech
-                .train
-                .motors
-                .iter()
-                .position(|mo| mo.line == m.line)
-                .expect("a motor per line");
+        for (i, &k) in self.mesh_motor.iter().enumerate() {
             let extra = -self.dir[k] * free_inertia[i] / self.unit_force[i];
             need[k] = need[k].max(self.preload[k] + extra);
         }
@@ -484,6 +473,15 @@ impl RunStats {
     }
 }
 
+/// What a run compares each instant with: the last sign of each joint torque, the last
+/// flank of each mesh and the last flank it was loaded on.
+#[derive(Clone, Debug)]
+struct Edges {
+    torque_sign: Vec<f64>,
+    flank: Vec<Flank>,
+    loaded: Vec<Flank>,
+}
+
 /// A tracking run in progress.
 pub struct Tracker<'a> {
     prepared: &'a Prepared,
@@ -493,16 +491,29 @@ pub struct Tracker<'a> {
     controller: Controller,
     motors: Vec<MotorElement>,
     step: usize,
+    /// Step at which the statistics started (0, or the fork's instant).
+    start_step: usize,
     every: usize,
     command: Command,
     applied: Vec<f64>,
     joint_torque: DVector<f64>,
-    torque_sign: Vec<f64>,
-    last_flank: Vec<Flank>,
-    last_loaded: Vec<Flank>,
+    edges: Edges,
     squared_error: f64,
     updates: usize,
     stats: RunStats,
+}
+
+/// A world at the design posture with every mesh at its static deflection for the motor
+/// torques `xi` (N m): an equilibrium when `xi` holds the arm.
+fn preloaded_world(p: &Prepared, xi: &DVector<f64>) -> World {
+    let mech = &p.mech;
+    let start = simulation::preload_displacement(
+        mech,
+        &simulation::static_mesh_forces(mech, xi.as_slice()),
+    );
+    let mut world = World::new(mech, &mech.posture, p.conditions.gravity, p.dt, 1);
+    world.displace(&start);
+    world
 }
 
 impl<'a> Tracker<'a> {
@@ -517,12 +528,7 @@ impl<'a> Tracker<'a> {
         let (tau, inertia, desired) =
             controller.joint_torques(mech, &c.gravity, &trajectory, &q0, &DVector::zeros(n), 0.0);
         let xi = controller.distribute(mech, &tau, &inertia, 0.0, c.preload_hold);
-        let start = simulation::preload_displacement(
-            mech,
-            &simulation::static_mesh_forces(mech, xi.as_slice()),
-        );
-        let mut world = World::new(mech, &mech.posture, c.gravity, prepared.dt, 1);
-        world.displace(&start);
+        let world = preloaded_world(prepared, &xi);
         Self::assemble(
             prepared,
             trajectory,
@@ -560,9 +566,11 @@ impl<'a> Tracker<'a> {
             every: ((prepared.conditions.control_period / prepared.dt).round() as usize).max(1),
             applied: vec![0.0; mech.train.motors.len()],
             joint_torque: DVector::zeros(n),
-            torque_sign: vec![0.0; n],
-            last_flank: vec![Flank::None; meshes],
-            last_loaded: vec![Flank::None; meshes],
+            edges: Edges {
+                torque_sign: vec![0.0; n],
+                flank: vec![Flank::None; meshes],
+                loaded: vec![Flank::None; meshes],
+            },
             squared_error: 0.0,
             updates: 0,
             stats: RunStats::new(n, meshes),
@@ -571,6 +579,7 @@ impl<'a> Tracker<'a> {
             world,
             controller,
             step,
+            start_step: step,
             command,
         }
     }
@@ -597,9 +606,7 @@ impl<'a> Tracker<'a> {
         );
         fork.motors = self.motors.clone();
         fork.applied = self.applied.clone();
-        fork.torque_sign = self.torque_sign.clone();
-        fork.last_flank = self.last_flank.clone();
-        fork.last_loaded = self.last_loaded.clone();
+        fork.edges = self.edges.clone();
         fork
     }
 
@@ -643,9 +650,9 @@ impl<'a> Tracker<'a> {
                 );
                 self.command = Command { tau, xi, desired };
                 self.update_motors();
-                let error = (&q - &self.command.desired).amax();
-                self.stats.max_error = self.stats.max_error.max(error);
-                self.squared_error += (&q - &self.command.desired).norm_squared() / n as f64;
+                let error = &q - &self.command.desired;
+                self.stats.max_error = self.stats.max_error.max(error.amax());
+                self.squared_error += error.norm_squared() / n as f64;
                 self.updates += 1;
                 observer(&Sample {
                     time: t,
@@ -660,57 +667,58 @@ impl<'a> Tracker<'a> {
                 });
             }
             self.count_mesh_states(&loads);
-            self.world.reset_torques();
-            self.drive.apply(&mut self.world, &loads);
-            simulation::apply_motor_torques(&mut self.world, &mech.train, &self.applied);
+            self.world
+                .apply_drive(&self.drive, &mech.train, &loads, &self.applied);
             self.world.step();
             self.step += 1;
-            self.stats.duration += dt;
         }
-        self.stats.rms_error = (self.squared_error / self.updates.max(1) as f64).sqrt();
         Ok(())
     }
 
     fn update_motors(&mut self) {
         let xi = &self.command.xi;
         let limit = &self.controller.limit;
-        self.stats.saturated += usize::from(
-            (0..xi.len()).any(|k| Some(k) != self.controller.failed && xi[k].abs() > limit[k]),
-        );
+        self.stats.saturated += usize::from((0..xi.len()).any(|k| xi[k].abs() > limit[k]));
         for (k, m) in self.motors.iter().enumerate() {
             self.applied[k] = m.applied(xi[k]);
             self.stats.peak_torque_fraction =
                 self.stats.peak_torque_fraction.max(xi[k].abs() / limit[k]);
         }
         self.joint_torque = &self.controller.a * DVector::from_column_slice(&self.applied);
+        let last = &mut self.edges.torque_sign;
         for j in 0..self.joint_torque.len() {
             let sign = self.joint_torque[j].signum();
-            if self.torque_sign[j] != 0.0 && sign != self.torque_sign[j] {
+            if last[j] != 0.0 && sign != last[j] {
                 self.stats.torque_reversals[j] += 1;
             }
-            self.torque_sign[j] = sign;
+            last[j] = sign;
         }
     }
 
     fn count_mesh_states(&mut self, loads: &[MeshLoad]) {
+        let e = &mut self.edges;
         for (i, l) in loads.iter().enumerate() {
-            if self.last_flank[i] != Flank::None && l.flank == Flank::None {
+            if e.flank[i] != Flank::None && l.flank == Flank::None {
                 self.stats.contact_losses[i] += 1;
             }
             if l.flank != Flank::None {
-                if self.last_loaded[i] != Flank::None && self.last_loaded[i] != l.flank {
+                if e.loaded[i] != Flank::None && e.loaded[i] != l.flank {
                     self.stats.force_reversals[i] += 1;
                 }
-                self.last_loaded[i] = l.flank;
+                e.loaded[i] = l.flank;
                 self.stats.min_force[i] = self.stats.min_force[i].min(l.force.abs());
             }
-            self.last_flank[i] = l.flank;
+            e.flank[i] = l.flank;
         }
     }
 
     /// What the run measured since it started (or was forked).
-    pub fn stats(&self) -> &RunStats {
-        &self.stats
+    pub fn stats(&self) -> RunStats {
+        RunStats {
+            duration: (self.step - self.start_step) as f64 * self.prepared.dt,
+            rms_error: (self.squared_error / self.updates.max(1) as f64).sqrt(),
+            ..self.stats.clone()
+        }
     }
 }
 
@@ -745,7 +753,7 @@ pub fn track(
 ) -> Result<RunStats, Divergence> {
     let mut tracker = Tracker::new(prepared, trajectory, allocation);
     tracker.run(duration, &mut |_| {})?;
-    Ok(tracker.stats().clone())
+    Ok(tracker.stats())
 }
 
 /// A run that stopped because the simulation diverged.
@@ -840,12 +848,7 @@ pub fn probe(p: &Prepared, motor: usize, held: bool) -> Result<Probe, Divergence
         &controller.limit,
         &(-simulation::gravity_torques(mech, &q0, &c.gravity)),
     );
-    let start = simulation::preload_displacement(
-        mech,
-        &simulation::static_mesh_forces(mech, hold.xi.as_slice()),
-    );
-    let mut world = World::new(mech, &q0, c.gravity, p.dt, 1);
-    world.displace(&start);
+    let mut world = preloaded_world(p, &hold.xi);
     let drive = DriveTrain::new(mech, &simulation::design_positions(mech)).expect("analysed train");
     let period = 1.0 / p.simulated.lowest;
     let (ramp_time, duration) = (2.0 * period, 8.0 * period);
@@ -856,8 +859,7 @@ pub fn probe(p: &Prepared, motor: usize, held: bool) -> Result<Probe, Divergence
     // Free joints: a small probe keeps the posture (and so M) nearly constant over the fit.
     let fraction = if held { 0.05 } else { 0.005 };
     let torque = fraction * mech.train.motors[motor].torque_max * controller.dir[motor];
-    let m_tot = mech.arm.mass_matrix(&q0)
-        + geartrain::secondary_inertia(&mech.arm, &q0, &mech.train).expect("analysed train");
+    let m_tot = geartrain::total_inertia(&mech.arm, &q0, &mech.train).expect("analysed train");
     let w_hold = 2.0 * PI * p.simulated.lowest / 2.0;
     let spring: Vec<(f64, f64)> = (0..n)
         .map(|j| {
@@ -873,18 +875,17 @@ pub fn probe(p: &Prepared, motor: usize, held: bool) -> Result<Probe, Divergence
     let mut normal = nalgebra::Matrix2::zeros();
     let mut rhs = vec![nalgebra::Vector2::zeros(); n];
     let mut holding = DVector::zeros(n);
+    let mut pos = world.positions();
     for step in 0..steps {
         let t = step as f64 * p.dt;
-        let (pos, vel) = (world.positions(), world.velocities());
+        let vel = world.velocities();
         check_finite(mech, t, &pos, &vel)?;
         let theta: Vec<f64> = pos.iter().take(n).copied().collect();
         let mut xi = &controller.pinv * (-simulation::gravity_torques(mech, &theta, &c.gravity))
             + &controller.xi0 * hold.lambda;
         xi[motor] += torque * ramp(t);
         let loads = drive.loads(&pos, &vel);
-        world.reset_torques();
-        drive.apply(&mut world, &loads);
-        simulation::apply_motor_torques(&mut world, &mech.train, xi.as_slice());
+        world.apply_drive(&drive, &mech.train, &loads, xi.as_slice());
         if held {
             let posed = mech.arm.pose(&theta);
             for j in 0..n {
@@ -900,11 +901,11 @@ pub fn probe(p: &Prepared, motor: usize, held: bool) -> Result<Probe, Divergence
         world.step();
         s1 += ramp(t) * p.dt;
         s2 += s1 * p.dt;
-        let q = world.positions();
+        pos = world.positions();
         let basis = nalgebra::Vector2::new(s2, ramp(t + p.dt));
         normal += basis * basis.transpose();
         for j in 0..n {
-            rhs[j] += basis * (q[j] - q0[j]);
+            rhs[j] += basis * (pos[j] - q0[j]);
         }
     }
     let averaged = (steps - average_from) as f64;

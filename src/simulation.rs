@@ -276,11 +276,17 @@ impl World {
 /// Generalized positions of a freshly built [`World`]: the design posture, every free gear
 /// at its laid-out angle (rad).
 pub fn design_positions(mech: &Mechanism) -> DVector<f64> {
-    let free = mech.train.gears.iter().filter(|g| !g.fixed).count();
-    let mut p = DVector::zeros(mech.arm.dof() + free);
+    let mut p = DVector::zeros(mech.arm.dof() + mech.train.free_gears().len());
     p.rows_mut(0, mech.posture.len())
         .copy_from_slice(&mech.posture);
     p
+}
+
+/// Index of gear g's own angle among the generalized coordinates (the n joints first,
+/// then the free gears in train order); None for a gear fixed to its bearing link.
+pub fn gear_coordinate(mech: &Mechanism, g: usize) -> Option<usize> {
+    let gears = &mech.train.gears;
+    (!gears[g].fixed).then(|| mech.arm.dof() + gears[..g].iter().filter(|x| !x.fixed).count())
 }
 
 /// Joint-space mass matrix of the whole tree at joint angles q: primary joints, then every
@@ -288,10 +294,7 @@ pub fn design_positions(mech: &Mechanism) -> DVector<f64> {
 pub fn full_mass_matrix(mech: &Mechanism, q: &[f64]) -> nalgebra::DMatrix<f64> {
     let posed = mech.arm.pose(q);
     let n = mech.arm.dof();
-    let free: Vec<usize> = (0..mech.train.gears.len())
-        .filter(|&g| !mech.train.gears[g].fixed)
-        .collect();
-    let size = n + free.len();
+    let size = n + mech.train.free_gears().len();
     let mut m = nalgebra::DMatrix::zeros(size, size);
     let mut add = |spatial: nalgebra::Matrix6<f64>, cols: Vec<(usize, nalgebra::Vector6<f64>)>| {
         let mut jac = nalgebra::DMatrix::zeros(6, size);
@@ -310,9 +313,9 @@ pub fn full_mass_matrix(mech: &Mechanism, q: &[f64]) -> nalgebra::DMatrix<f64> {
     for (g, gear) in mech.train.gears.iter().enumerate() {
         let pose = posed.link_poses[gear.bearing] * gear.origin.isometry();
         let mut cols: Vec<_> = (0..gear.bearing).map(|j| (j, posed.twist(j))).collect();
-        if let Some(c) = free.iter().position(|&f| f == g) {
+        if let Some(c) = gear_coordinate(mech, g) {
             cols.push((
-                n + c,
+                c,
                 crate::arm::twist(&(pose.rotation * Vector3::z()), &pose.translation.vector),
             ));
         }
@@ -354,10 +357,7 @@ impl DriveTrain {
         let n = mech.arm.dof();
         let theta0: Vec<f64> = p0.iter().take(n).copied().collect();
         let posed = mech.arm.pose(&theta0);
-        let free: Vec<usize> = (0..mech.train.gears.len())
-            .filter(|&g| !mech.train.gears[g].fixed)
-            .collect();
-        let own = |g: usize| free.iter().position(|&f| f == g).map(|c| n + c);
+        let own = |g: usize| gear_coordinate(mech, g);
         let mut meshes = Vec::new();
         for m in &mech.train.meshes {
             let (ga, gb) = (m.a.0, m.b.0);
@@ -460,6 +460,22 @@ impl DriveTrain {
             .iter()
             .map(|m| (m.stiffness / mech.train.mesh_inertia(m)).sqrt())
             .fold(0.0, f64::max)
+    }
+}
+
+impl World {
+    /// The drive's forces for the next step: the last step's torques cleared, then the
+    /// meshes' `loads` and the motors' `torques` (N m about each rotor's axis).
+    pub fn apply_drive(
+        &mut self,
+        drive: &DriveTrain,
+        train: &GearTrain,
+        loads: &[MeshLoad],
+        torques: &[f64],
+    ) {
+        self.reset_torques();
+        drive.apply(self, loads);
+        apply_motor_torques(self, train, torques);
     }
 }
 
@@ -566,11 +582,15 @@ pub fn mesh_forces(mech: &Mechanism, xi: &[f64], inertia_torque: &[f64]) -> Vec<
 
 /// Each gear's angular rate about its own axis (absolute, rigid meshes) per joint rate at
 /// joint angles q: rows gears, columns joints (rad/s per rad/s). Its own spin relative to
-/// its bearing link plus the bearing link's rotation about the gear's axis.
-pub fn gear_spin_rates(mech: &Mechanism, q: &[f64]) -> nalgebra::DMatrix<f64> {
-    let rel = crate::geartrain::gear_rates(&mech.arm, q, &mech.train).expect("analysed train");
+/// its bearing link (`relative`, from [`crate::geartrain::gear_rates`] at q) plus the
+/// bearing link's rotation about the gear's axis.
+pub fn gear_spin_rates(
+    mech: &Mechanism,
+    q: &[f64],
+    relative: nalgebra::DMatrix<f64>,
+) -> nalgebra::DMatrix<f64> {
     let posed = mech.arm.pose(q);
-    let mut c = rel;
+    let mut c = relative;
     for (g, gear) in mech.train.gears.iter().enumerate() {
         let u = (posed.link_poses[gear.bearing] * gear.origin.isometry()).rotation * Vector3::z();
         for j in 0..gear.bearing {
@@ -586,7 +606,7 @@ pub fn gear_spin_rates(mech: &Mechanism, q: &[f64]) -> nalgebra::DMatrix<f64> {
 pub fn preload_displacement(mech: &Mechanism, forces: &[f64]) -> DVector<f64> {
     let n = mech.arm.dof();
     let t = &mech.train;
-    let free: Vec<usize> = (0..t.gears.len()).filter(|&g| !t.gears[g].fixed).collect();
+    let free = t.free_gears();
     let mut angle = vec![0.0; t.gears.len()];
     for (i, m) in t.meshes.iter().enumerate().rev() {
         let rb = t.gears[m.b.0].wheels[m.b.1].pitch_radius();

@@ -15,7 +15,7 @@
 //! - `structure`: as `accel`, the joints held by stiff springs: the springs' average torque
 //!   balances `A xi_probe`.
 
-use crate::design::Design;
+use crate::design::{Design, rows};
 use crate::geartrain;
 use crate::mechanism::Mechanism;
 use crate::scenario::{
@@ -24,8 +24,20 @@ use crate::scenario::{
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-/// Names of the scenarios `rbr simulate` runs.
-pub const SCENARIOS: [&str; 5] = ["reversal", "accel", "failure", "conventional", "structure"];
+/// The scenarios `rbr simulate` runs one of.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scenario {
+    /// Tracking with joint-torque reversals (RBR).
+    Reversal,
+    /// Motor probes from rest: joint accelerations.
+    Accel,
+    /// `reversal` with each motor stopping half-way in turn (and `conventional` for the bound).
+    Failure,
+    /// `reversal` on the drive with one line removed and two-way motors.
+    Conventional,
+    /// Motor probes with held joints: the structure matrix.
+    Structure,
+}
 
 /// One verdict: what was checked, whether it holds, the measured figure and its bound.
 #[derive(Clone, Debug, Serialize)]
@@ -75,7 +87,7 @@ pub fn reversal_trajectory(p: &Prepared) -> (Sinusoid, f64) {
 }
 
 /// Run jobs on every core (at most `available_parallelism` threads), results in job order.
-fn parallel<'a, T: Send>(jobs: Vec<Box<dyn FnOnce() -> T + Send + 'a>>) -> Vec<T> {
+fn parallel<T: Send, F: FnOnce() -> T + Send>(jobs: Vec<F>) -> Vec<T> {
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(jobs.len().max(1));
@@ -131,16 +143,19 @@ pub fn tracking(
 ) -> Result<Tracking, Divergence> {
     let (traj, duration) = reversal_trajectory(p);
     let (conv_mech, removed_line) = scenario::conventional(&p.mech);
-    let pc = Prepared::like(&conv_mech, p);
     let half = duration / 2.0;
     progress(&format!(
-        "reversal and conventional: {duration:.3} s simulated each, dt {:.3e} s",
+        "reversal{}: {duration:.3} s simulated, dt {:.3e} s",
+        if baseline { " and conventional" } else { "" },
         p.dt
     ));
     // The conventional run on a second thread while reversal runs here.
     let (reversal_part, conventional) = std::thread::scope(|s| {
         let conv = s.spawn(|| {
-            baseline.then(|| scenario::track(&pc, traj.clone(), Allocation::Conventional, duration))
+            baseline.then(|| {
+                let pc = Prepared::like(&conv_mech, p);
+                scenario::track(&pc, traj.clone(), Allocation::Conventional, duration)
+            })
         });
         let reversal = (|| {
             let mut tracker = Tracker::new(p, traj.clone(), Allocation::Redundant);
@@ -159,25 +174,22 @@ pub fn tracking(
                 })
                 .collect();
             tracker.run(duration, &mut |_| {})?;
-            Ok::<_, Divergence>((tracker.stats().clone(), forks, at))
+            Ok::<_, Divergence>((tracker.stats(), forks, at))
         })();
         (reversal, conv.join().expect("conventional run"))
     });
     let (reversal, forks, failure_time) = reversal_part?;
     let conventional = conventional.transpose()?;
-    progress(&format!(
-        "failure: {} runs of {:.3} s from t = {failure_time:.3} s",
-        forks.len(),
-        duration - failure_time
-    ));
-    let jobs: Vec<Box<dyn FnOnce() -> Result<RunStats, Divergence> + Send>> = forks
-        .into_iter()
-        .map(|mut f| {
-            Box::new(move || f.run(duration, &mut |_| {}).map(|()| f.stats().clone()))
-                as Box<dyn FnOnce() -> Result<RunStats, Divergence> + Send>
-        })
-        .collect();
     let failures = if failures {
+        progress(&format!(
+            "failure: {} runs of {:.3} s from t = {failure_time:.3} s",
+            forks.len(),
+            duration - failure_time
+        ));
+        let jobs = forks
+            .into_iter()
+            .map(|mut f| move || f.run(duration, &mut |_| {}).map(|()| f.stats()))
+            .collect();
         Some(parallel(jobs).into_iter().collect::<Result<Vec<_>, _>>()?)
     } else {
         None
@@ -215,18 +227,11 @@ pub struct Probes {
     pub acceleration_error: f64,
 }
 
-fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|i| m.row(i).iter().copied().collect())
-        .collect()
-}
-
 /// Theory for the probes: `M_tot^-1 A` at the design posture.
 fn g_theory(mech: &Mechanism) -> DMatrix<f64> {
     let q = &mech.posture;
     let a = geartrain::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
-    let m_tot = mech.arm.mass_matrix(q)
-        + geartrain::secondary_inertia(&mech.arm, q, &mech.train).expect("analysed train");
+    let m_tot = geartrain::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
     m_tot.lu().solve(&a).expect("positive definite")
 }
 
@@ -277,32 +282,22 @@ fn deviation(m: &DMatrix<f64>, d: &DMatrix<f64>) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Probe jobs for a prepared mechanism: one per motor.
-fn probe_jobs<'a>(
-    p: &'a Prepared,
-    held: bool,
-) -> Vec<Box<dyn FnOnce() -> Result<scenario::Probe, Divergence> + Send + 'a>> {
-    (0..p.mech.train.motors.len())
-        .map(|k| {
-            Box::new(move || scenario::probe(p, k, held))
-                as Box<dyn FnOnce() -> Result<scenario::Probe, Divergence> + Send + 'a>
-        })
-        .collect()
+/// One probe per motor, on every core.
+fn probes(p: &Prepared, held: bool) -> Result<Vec<scenario::Probe>, Divergence> {
+    let jobs = (0..p.mech.train.motors.len())
+        .map(|k| move || scenario::probe(p, k, held))
+        .collect();
+    parallel(jobs).into_iter().collect()
 }
 
 /// The `accel` scenario: one free probe per motor.
 pub fn accel(p: &Prepared) -> Result<Probes, Divergence> {
-    let probes = parallel(probe_jobs(p, false))
-        .into_iter()
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(probes_from(&p.mech, &probes))
+    Ok(probes_from(&p.mech, &probes(p, false)?))
 }
 
 /// The `structure` scenario: one held probe per motor, compared with `designed` (rows).
 pub fn structure(p: &Prepared, designed: &DMatrix<f64>) -> Result<Structure, Divergence> {
-    let probes = parallel(probe_jobs(p, true))
-        .into_iter()
-        .collect::<Result<Vec<_>, _>>()?;
+    let probes = probes(p, true)?;
     let n = p.mech.arm.dof();
     let mut a = DMatrix::zeros(n, probes.len());
     for (k, pr) in probes.iter().enumerate() {
@@ -395,7 +390,8 @@ pub fn verify(
     let start = std::time::Instant::now();
     let mech = Mechanism::from_design(model, design).map_err(VerifyError::Input)?;
     let p = Prepared::new(&mech, &Conditions::default());
-    let mut v = Verification::new(&p, progress);
+    progress(&describe(&p));
+    let mut v = Verification::new(&p);
     v.tracking = Some(tracking(&p, true, true, progress)?);
     progress("accel and structure probes");
     v.accel = Some(accel(&p)?);
@@ -423,42 +419,48 @@ pub fn verify(
 /// design); `failure` also runs `conventional` for its bound.
 pub fn simulate(
     mech: &Mechanism,
-    scenario: &str,
+    scenario: Scenario,
     progress: &dyn Fn(&str),
 ) -> Result<Verification, Divergence> {
     let start = std::time::Instant::now();
     let p = Prepared::new(mech, &Conditions::default());
-    let mut v = Verification::new(&p, progress);
+    progress(&describe(&p));
+    let mut v = Verification::new(&p);
     match scenario {
-        "reversal" => v.tracking = Some(tracking(&p, false, false, progress)?),
-        "failure" => v.tracking = Some(tracking(&p, true, true, progress)?),
-        "conventional" => v.tracking = Some(tracking(&p, false, true, progress)?),
-        "accel" => v.accel = Some(accel(&p)?),
-        "structure" => {
+        Scenario::Reversal => v.tracking = Some(tracking(&p, false, false, progress)?),
+        Scenario::Failure => v.tracking = Some(tracking(&p, true, true, progress)?),
+        Scenario::Conventional => v.tracking = Some(tracking(&p, false, true, progress)?),
+        Scenario::Accel => v.accel = Some(accel(&p)?),
+        Scenario::Structure => {
             let a = geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train)
                 .expect("analysed train");
             v.structure = Some(structure(&p, &a)?);
         }
-        other => panic!("unknown scenario {other}"),
     }
     v.verdicts = verdicts(&v, &p);
     v.wall_time = start.elapsed().as_secs_f64();
     Ok(v)
 }
 
+/// One line on a prepared mechanism: size, mesh modes, time step.
+fn describe(p: &Prepared) -> String {
+    let mech = &p.mech;
+    format!(
+        "{}: {} gears, {} meshes; lowest mesh mode {:.1} Hz geometric, {:.1} Hz simulated; stiffest {:.0} Hz -> dt {:.3e} s",
+        mech.name,
+        mech.train.gears.len(),
+        mech.train.meshes.len(),
+        p.geometric.lowest,
+        p.simulated.lowest,
+        p.simulated.stiffest,
+        p.dt
+    )
+}
+
 impl Verification {
-    fn new(p: &Prepared, progress: &dyn Fn(&str)) -> Verification {
+    /// The prepared mechanism's facts, no scenario run yet.
+    fn new(p: &Prepared) -> Verification {
         let mech = &p.mech;
-        progress(&format!(
-            "{}: {} gears, {} meshes; lowest mesh mode {:.1} Hz geometric, {:.1} Hz simulated; stiffest {:.0} Hz -> dt {:.3e} s",
-            mech.name,
-            mech.train.gears.len(),
-            mech.train.meshes.len(),
-            p.geometric.lowest,
-            p.simulated.lowest,
-            p.simulated.stiffest,
-            p.dt
-        ));
         let backlash = mech
             .train
             .meshes

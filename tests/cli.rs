@@ -405,13 +405,15 @@ fn simulate_rejects_bad_mechanism_files_with_exit_2() {
     );
     let text = std::fs::read_to_string(out.join("mechanism.urdf")).unwrap();
     // A mesh naming a missing link, a non-positive stiffness.
-    let first_mesh = text.find("<rbr:mesh").unwrap();
-    let carrier = text[first_mesh..].find("carrier=\"").unwrap() + first_mesh + 9;
-    let end = text[carrier..].find('"').unwrap() + carrier;
-    let missing = format!("{}nowhere{}", &text[..carrier], &text[end..]);
-    let stiff = text[first_mesh..].find("stiffness=\"").unwrap() + first_mesh + 11;
-    let stiff_end = text[stiff..].find('"').unwrap() + stiff;
-    let soft = format!("{}-1{}", &text[..stiff], &text[stiff_end..]);
+    let first_mesh = |attribute: &str, value: &str| {
+        let mesh = text.find("<rbr:mesh").unwrap();
+        let key = format!("{attribute}=\"");
+        let start = text[mesh..].find(&key).unwrap() + mesh + key.len();
+        let end = text[start..].find('"').unwrap() + start;
+        format!("{}{value}{}", &text[..start], &text[end..])
+    };
+    let missing = first_mesh("carrier", "nowhere");
+    let soft = first_mesh("stiffness", "-1");
     for (bad, expect) in [(missing, "nowhere"), (soft, "stiffness")] {
         let f = dir.path().join("bad.urdf");
         std::fs::write(&f, bad).unwrap();

@@ -69,23 +69,14 @@ fn softened_meshes_keep_the_lowest_mode_at_the_margin_and_set_the_time_step() {
         p.simulated
     );
     assert!((p.dt * p.simulated.stiffest * c.steps_per_period - 1.0).abs() < 1e-12);
-    assert!(
-        p.mech
-            .train
-            .meshes
-            .iter()
-            .zip(&mech.train.meshes)
-            .all(|(s, g)| s.stiffness <= g.stiffness)
-    );
-    // Backlash untouched.
-    assert!(
-        p.mech
-            .train
-            .meshes
-            .iter()
-            .zip(&mech.train.meshes)
-            .all(|(s, g)| s.backlash == g.backlash)
-    );
+    // Softer, never stiffer; backlash untouched.
+    for (s, g) in p.mech.train.meshes.iter().zip(&mech.train.meshes) {
+        assert!(
+            s.stiffness <= g.stiffness && s.backlash == g.backlash,
+            "{}",
+            g.name
+        );
+    }
 }
 
 #[test]
