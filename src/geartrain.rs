@@ -17,7 +17,7 @@ pub use crate::arm::Pose;
 use crate::arm::{self, PrimaryArm, RigidInertia};
 use crate::design::Design;
 use crate::teeth::{self, Stage, ToothLimits};
-use nalgebra::{DMatrix, Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -993,6 +993,39 @@ pub fn total_inertia(
     train: &GearTrain,
 ) -> Result<DMatrix<f64>, LayoutError> {
     Ok(primary.mass_matrix(q) + secondary_inertia(primary, q, train)?)
+}
+
+/// Coriolis and centrifugal joint torques of the rigid-mesh model at posture q (rad) and
+/// joint rates qd (rad/s), N m: `c = Mdot qd - 1/2 d(qd^T M qd)/dq` with `M = M_tot(q)`, so
+/// that `M_tot q'' + c = tau + gravity`. The derivatives of M_tot are central differences
+/// (step 1e-6 rad).
+pub fn velocity_torques(
+    primary: &PrimaryArm,
+    q: &[f64],
+    qd: &[f64],
+    train: &GearTrain,
+) -> Result<DVector<f64>, LayoutError> {
+    const H: f64 = 1e-6;
+    let n = primary.dof();
+    let v = DVector::from_column_slice(qd);
+    let at = |dir: &DVector<f64>, h: f64| {
+        let p: Vec<f64> = q.iter().zip(dir.iter()).map(|(x, d)| x + h * d).collect();
+        total_inertia(primary, &p, train)
+    };
+    // d M / d q_k along the unit vector e, times 2H.
+    let diff =
+        |e: &DVector<f64>| -> Result<DMatrix<f64>, LayoutError> { Ok(at(e, H)? - at(e, -H)?) };
+    let speed = v.norm();
+    let mut c = DVector::zeros(n);
+    if speed == 0.0 {
+        return Ok(c);
+    }
+    c += diff(&(&v / speed))? * &v * (speed / (2.0 * H));
+    for i in 0..n {
+        let dm = diff(&DVector::from_fn(n, |k, _| f64::from(u8::from(k == i))))?;
+        c[i] -= 0.5 * v.dot(&(dm * &v)) / (2.0 * H);
+    }
+    Ok(c)
 }
 
 /// The structure matrix the realized teeth give, line by line from the stage ratios

@@ -4,7 +4,8 @@
 //!
 //! Pipeline stages, one module each: [`structures`] (admissible structure-matrix
 //! patterns), [`model`] (model files), [`design`] (signs and gear ratios), [`geartrain`]
-//! and [`teeth`] (the gear train laid out on the arm), [`mechanism`] (the URDF with its
+//! and [`teeth`] (the gear train laid out on the arm), [`matching`] (the
+//! gear-aware inertia match), [`mechanism`] (the URDF with its
 //! gear-mesh elements), [`simulation`] and [`drive`] (the mechanism in rapier, meshes with
 //! backlash, motors), [`scenario`] (prepared drive, tracking runs, probes), [`verify`]
 //! (named scenarios and verdicts), [`report`] (text and JSON output).
@@ -14,6 +15,7 @@ pub mod design;
 pub mod drive;
 pub mod error;
 pub mod geartrain;
+pub mod matching;
 pub mod mechanism;
 pub mod model;
 pub mod output;

@@ -82,6 +82,14 @@ pub struct DesignSection {
     /// Values for the free parameters of the solution family.
     #[serde(default)]
     pub free: Vec<FreeChoice>,
+    /// Scale the first-stage ratios so the laid-out train, gears included, has the largest
+    /// acceleration capacity (default true; false keeps the paper's rotor-only match).
+    #[serde(default = "yes")]
+    pub gear_match: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// A free parameter fixed by the designer: the inertia share ratio
@@ -119,6 +127,8 @@ pub struct Model {
     pub structure: Option<StructurePattern>,
     /// Free parameters fixed by the model.
     pub free: Vec<FreeChoice>,
+    /// Whether the gear-aware match (see [`crate::matching`]) follows the paper's match.
+    pub gear_match: bool,
     /// Gear-train layout choices.
     pub gears: GearSettings,
     /// Torque limit and preload of each motor.
@@ -369,6 +379,7 @@ fn validate(file: ModelFile, base: &Path) -> Result<Model> {
         direction: d.iter().map(|&v| v as i8).collect(),
         structure,
         free: file.design.free.clone(),
+        gear_match: file.design.gear_match,
     })
 }
 

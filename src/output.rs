@@ -3,6 +3,7 @@
 use crate::design::Design;
 use crate::error::{InputError, Result};
 use crate::geartrain;
+use crate::matching;
 use crate::mechanism::Mechanism;
 use crate::model::Model;
 use crate::report;
@@ -16,11 +17,14 @@ pub struct Written {
     pub summary_tail: String,
 }
 
-/// Lay out the mechanism of a design and write `design.json`, `mechanism.urdf` and
-/// `summary.txt` into `dir`. The files are written into a fresh sibling directory that then
+/// Apply the gear-aware match the model asks for, lay out the mechanism and write
+/// `design.json` (the paper's rotor-only match), `gear_match.json` (when matched),
+/// `mechanism.urdf` (the matched train) and `summary.txt` into `dir`. The files are written into a fresh sibling directory that then
 /// replaces `dir`, so a failure leaves no partial output. An existing `dir` is replaced
 /// only if it is empty or holds a previous rbr output (a `mechanism.urdf`).
-pub fn write_design(dir: &Path, model: &Model, design: &Design) -> Result<Written> {
+pub fn write_design(dir: &Path, model: &Model, rotor_match: &Design) -> Result<Written> {
+    let (design, gear_match) = matching::matched(model, rotor_match)?;
+    let design = &design;
     let mech = Mechanism::from_design(model, design)?;
     let (arm, q) = (&mech.arm, &mech.posture);
     let checks = geartrain::check(
@@ -35,14 +39,19 @@ pub fn write_design(dir: &Path, model: &Model, design: &Design) -> Result<Writte
             .in_file(&model.path)
             .field("gears")
     })?;
-    let tail = report::gear_train(&mech, &checks);
-    let summary = format!("{}\n{}", report::design(design), tail);
-    let json = serde_json::to_string_pretty(design).expect("serializable") + "\n";
-    let files = [
-        ("design.json", json),
-        ("mechanism.urdf", mech.to_urdf()),
-        ("summary.txt", summary),
-    ];
+    let mut tail = String::new();
+    if let Some(gm) = &gear_match {
+        tail += &report::gear_match(gm);
+        tail += "\n";
+    }
+    tail += &report::gear_train(&mech, &checks);
+    let summary = format!("{}\n{}", report::design(rotor_match), tail);
+    let mut files = vec![("design.json", pretty_json(rotor_match))];
+    if let Some(gm) = &gear_match {
+        files.push(("gear_match.json", pretty_json(gm)));
+    }
+    files.push(("mechanism.urdf", mech.to_urdf()));
+    files.push(("summary.txt", summary));
     let io = |e: std::io::Error, p: &Path| {
         InputError::new(format!("cannot write: {e}"))
             .in_file(p)
@@ -87,4 +96,9 @@ pub fn write_design(dir: &Path, model: &Model, design: &Design) -> Result<Writte
         files: files.iter().map(|(f, _)| dir.join(f)).collect(),
         summary_tail: tail,
     })
+}
+
+/// Pretty JSON with a final newline.
+fn pretty_json<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_string_pretty(v).expect("serializable") + "\n"
 }

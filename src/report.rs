@@ -486,6 +486,20 @@ pub fn admissibility_differences(dof: usize) -> Vec<Difference> {
     out
 }
 
+/// The gear-aware match: the chosen scale of the first-stage ratios and the capacities.
+pub fn gear_match(gm: &crate::matching::GearMatch) -> String {
+    let mut s = format!(
+        "Gear-aware inertia match: every first-stage ratio x{:.4} (capacity of the laid-out \
+         train {:.1} rad/s^2 per N m, against {:.1} for the paper's rotor-only match)\n",
+        gm.scale, gm.capacity, gm.rotor_match_capacity
+    );
+    s += "  scale  capacity (rad/s^2 per N m)\n";
+    for (x, c) in &gm.samples {
+        s += &format!("  {x:5.3}  {c:8.1}\n");
+    }
+    s
+}
+
 /// The gear-train part of the summary: gears, meshes, the graph-derived structure matrix
 /// against the design, and the secondary links' inertia.
 pub fn gear_train(
@@ -624,6 +638,10 @@ pub fn verification(v: &crate::verify::Verification) -> String {
     s += "\n";
     for x in &v.verdicts {
         s += &format!("- {}: {}\n", x.name, x.detail);
+    }
+    if let Some(gm) = &v.gear_match {
+        s += "\n";
+        s += &gear_match(gm);
     }
     let passed = v.verdicts.iter().filter(|x| x.pass).count();
     s += &format!(

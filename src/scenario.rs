@@ -172,10 +172,15 @@ pub fn conventional(mech: &Mechanism) -> (Mechanism, usize) {
     let k = (0..a.ncols())
         .max_by(|&x, &y| conditioning(x).total_cmp(&conditioning(y)))
         .expect("motors");
-    let line = mech.train.motors[k].line;
+    (without_motor(mech, k), mech.train.motors[k].line)
+}
+
+/// The conventional drive of the lines other than motor k's (index): the same arm and gear
+/// train with motor k's transmission line removed.
+pub fn without_motor(mech: &Mechanism, k: usize) -> Mechanism {
     let mut out = mech.clone();
-    out.train = mech.train.without_line(line);
-    (out, line)
+    out.train = mech.train.without_line(mech.train.motors[k].line);
+    out
 }
 
 /// A smooth trajectory about the design posture, starting at rest:
@@ -205,7 +210,8 @@ impl Sinusoid {
         let (h, h1, h2) = if t >= self.ramp {
             (1.0, 0.0, 0.0)
         } else {
-            let x = t / self.ramp;
+            // At rest before the start.
+            let x = (t / self.ramp).max(0.0);
             let r = self.ramp;
             (
                 x * x * x * (10.0 - 15.0 * x + 6.0 * x * x),
@@ -259,6 +265,9 @@ struct Controller {
     rotor_coord: Vec<usize>,
     /// Joint rates from rotor rates, `(A^T)^+` (only working motors).
     rate_map: DMatrix<f64>,
+    /// The torque command is held for this long (s); the feedforward is taken at the middle
+    /// of the hold.
+    hold_lead: f64,
 }
 
 /// What the controller asks for at one update.
@@ -273,7 +282,8 @@ struct Command {
 }
 
 impl Controller {
-    fn new(mech: &Mechanism, allocation: Allocation, bandwidth: f64) -> Controller {
+    fn new(mech: &Mechanism, allocation: Allocation, c: &Conditions) -> Controller {
+        let (bandwidth, control_period) = (c.bandwidth, c.control_period);
         let q0 = &mech.posture;
         let a = geartrain::structure_matrix(&mech.arm, q0, &mech.train).expect("analysed train");
         let direction: Vec<i8> = mech.train.motors.iter().map(|m| m.direction).collect();
@@ -322,6 +332,7 @@ impl Controller {
             unit_force,
             mesh_motor,
             rotor_coord,
+            hold_lead: control_period / 2.0,
             a,
         }
     }
@@ -354,8 +365,11 @@ impl Controller {
         self.allocation = Allocation::Conventional;
     }
 
-    /// Joint torques for the reference at time t (computed torque + PD), and the gears'
-    /// inertia torques (N m about each gear's axis) for that acceleration.
+    /// Joint torques for the reference at time t (computed torque with the rigid-mesh model:
+    /// `M_tot` with every gear, Coriolis and centrifugal terms, gravity; plus PD), and the
+    /// gears' inertia torques (N m about each gear's axis) for that acceleration. The
+    /// reference acceleration is taken half a control period ahead, at the middle of the
+    /// interval the command is held for.
     fn joint_torques(
         &self,
         mech: &Mechanism,
@@ -365,22 +379,11 @@ impl Controller {
         v: &DVector<f64>,
         t: f64,
     ) -> (DVector<f64>, Vec<f64>, DVector<f64>) {
-        let (dq, dv, da) = traj.at(t);
+        let (_, _, da) = traj.at(t + self.hold_lead);
+        let (dq, dv, _) = traj.at(t);
         let desired = DVector::from_column_slice(&mech.posture) + dq;
         let acc = da + (&desired - q) * self.kp + (dv - v) * self.kd;
-        let qs = q.as_slice();
-        let rates = geartrain::gear_rates(&mech.arm, qs, &mech.train).expect("analysed train");
-        let m_tot = mech.arm.mass_matrix(qs)
-            + geartrain::inertia_from_rates(&mech.arm, qs, &mech.train, &rates);
-        let tau = m_tot * &acc - simulation::gravity_torques(mech, qs, gravity);
-        let spin = simulation::gear_spin_rates(mech, qs, rates) * &acc;
-        let inertia = mech
-            .train
-            .gears
-            .iter()
-            .enumerate()
-            .map(|(g, gear)| gear.inertia[2] * spin[g])
-            .collect();
+        let (tau, inertia) = rigid_torques(mech, gravity, q, v, &acc);
         (tau, inertia, desired)
     }
 
@@ -410,6 +413,35 @@ impl Controller {
             .max(self.held_lambda * decay + d.lambda * (1.0 - decay));
         &d.xi + &self.xi0 * (self.held_lambda - d.lambda)
     }
+}
+
+/// Joint torques (N m) of the rigid-mesh model for joint accelerations `acc` (rad/s^2) at
+/// posture q (rad) and rates v (rad/s), and every gear's inertia torque for `acc` (N m
+/// about its axis): `M_tot acc + c(q, v) - gravity`.
+fn rigid_torques(
+    mech: &Mechanism,
+    gravity: &Vector3<f64>,
+    q: &DVector<f64>,
+    v: &DVector<f64>,
+    acc: &DVector<f64>,
+) -> (DVector<f64>, Vec<f64>) {
+    let qs = q.as_slice();
+    let rates = geartrain::gear_rates(&mech.arm, qs, &mech.train).expect("analysed train");
+    let m_tot = mech.arm.mass_matrix(qs)
+        + geartrain::inertia_from_rates(&mech.arm, qs, &mech.train, &rates);
+    let tau = m_tot * acc
+        + geartrain::velocity_torques(&mech.arm, qs, v.as_slice(), &mech.train)
+            .expect("analysed train")
+        - simulation::gravity_torques(mech, qs, gravity);
+    let spin = simulation::gear_spin_rates(mech, qs, rates) * acc;
+    let inertia = mech
+        .train
+        .gears
+        .iter()
+        .enumerate()
+        .map(|(g, gear)| gear.inertia[2] * spin[g])
+        .collect();
+    (tau, inertia)
 }
 
 /// One recorded instant of a run (passed to an observer at every controller update).
@@ -523,7 +555,7 @@ impl<'a> Tracker<'a> {
         let mech = &prepared.mech;
         let c = &prepared.conditions;
         let n = mech.arm.dof();
-        let mut controller = Controller::new(mech, allocation, c.bandwidth);
+        let mut controller = Controller::new(mech, allocation, c);
         let q0 = DVector::from_column_slice(&mech.posture);
         let (tau, inertia, desired) =
             controller.joint_torques(mech, &c.gravity, &trajectory, &q0, &DVector::zeros(n), 0.0);
@@ -727,7 +759,7 @@ impl<'a> Tracker<'a> {
 pub fn rigid_peak_command(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> f64 {
     let mech = &p.mech;
     let c = &p.conditions;
-    let mut controller = Controller::new(mech, Allocation::Redundant, c.bandwidth);
+    let mut controller = Controller::new(mech, Allocation::Redundant, c);
     let q0 = DVector::from_column_slice(&mech.posture);
     let samples = (duration * 1000.0).ceil() as usize;
     let mut peak = 0.0f64;
@@ -839,7 +871,7 @@ pub fn probe(p: &Prepared, motor: usize, held: bool) -> Result<Probe, Divergence
     let c = &p.conditions;
     let n = mech.arm.dof();
     let q0 = mech.posture.clone();
-    let controller = Controller::new(mech, Allocation::Redundant, c.bandwidth);
+    let controller = Controller::new(mech, Allocation::Redundant, c);
     let hold = drive::distribute(
         &controller.pinv,
         &controller.xi0,

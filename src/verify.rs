@@ -121,6 +121,8 @@ pub struct Tracking {
     pub reversal: RunStats,
     /// `failure`: per motor, statistics from its failure on.
     pub failures: Option<Vec<RunStats>>,
+    /// Per motor: `conventional` on the lines other than that motor's (its failure's bound).
+    pub failure_baselines: Option<Vec<RunStats>>,
     /// When the motor fails, s.
     pub failure_time: f64,
     /// `conventional`.
@@ -133,8 +135,9 @@ pub struct Tracking {
     pub conventional_meshes: Vec<String>,
 }
 
-/// Run `reversal` (forking at half-way into every single-motor `failure` if
-/// `failures`) and, if `baseline`, `conventional`, two at a time.
+/// Run `reversal` (forking at half-way into every single-motor `failure` if `failures`,
+/// each judged against the conventional drive of the lines that remain) and, if
+/// `baseline`, `conventional`, on every core.
 pub fn tracking(
     p: &Prepared,
     failures: bool,
@@ -143,30 +146,37 @@ pub fn tracking(
 ) -> Result<Tracking, Divergence> {
     let (traj, duration) = reversal_trajectory(p);
     let (conv_mech, removed_line) = scenario::conventional(&p.mech);
+    let motors = p.mech.train.motors.len();
+    let baseline_motor = p
+        .mech
+        .train
+        .motors
+        .iter()
+        .position(|m| m.line == removed_line)
+        .expect("the removed line has a motor");
     let half = duration / 2.0;
     progress(&format!(
         "reversal{}: {duration:.3} s simulated, dt {:.3e} s",
         if baseline { " and conventional" } else { "" },
         p.dt
     ));
-    // The conventional run on a second thread while reversal runs here.
+    let conventional_run = |k: usize| {
+        let m = scenario::without_motor(&p.mech, k);
+        scenario::track(
+            &Prepared::like(&m, p),
+            traj.clone(),
+            Allocation::Conventional,
+            duration,
+        )
+    };
+    // The baseline on a second thread while reversal runs here.
     let (reversal_part, conventional) = std::thread::scope(|s| {
-        let conv = s.spawn(|| {
-            baseline.then(|| {
-                let pc = Prepared::like(&conv_mech, p);
-                scenario::track(&pc, traj.clone(), Allocation::Conventional, duration)
-            })
-        });
+        let conv = s.spawn(|| baseline.then(|| conventional_run(baseline_motor)));
         let reversal = (|| {
             let mut tracker = Tracker::new(p, traj.clone(), Allocation::Redundant);
             tracker.run(half, &mut |_| {})?;
             let at = tracker.time();
-            let motors = if failures {
-                p.mech.train.motors.len()
-            } else {
-                0
-            };
-            let forks: Vec<Tracker> = (0..motors)
+            let forks: Vec<Tracker> = (0..if failures { motors } else { 0 })
                 .map(|k| {
                     let mut f = tracker.fork();
                     f.fail_motor(k);
@@ -180,25 +190,60 @@ pub fn tracking(
     });
     let (reversal, forks, failure_time) = reversal_part?;
     let conventional = conventional.transpose()?;
-    let failures = if failures {
+    let (failures, failure_baselines) = if failures {
         progress(&format!(
-            "failure: {} runs of {:.3} s from t = {failure_time:.3} s",
+            "failure: {} runs of {:.3} s from t = {failure_time:.3} s, and the conventional drives of the remaining lines",
             forks.len(),
             duration - failure_time
         ));
-        let jobs = forks
+        enum Job<'a> {
+            Failure(Tracker<'a>),
+            Conventional(usize),
+        }
+        let jobs: Vec<Job> = forks
             .into_iter()
-            .map(|mut f| move || f.run(duration, &mut |_| {}).map(|()| f.stats()))
+            .map(Job::Failure)
+            .chain(
+                (0..motors)
+                    .filter(|&k| k != baseline_motor)
+                    .map(Job::Conventional),
+            )
             .collect();
-        Some(parallel(jobs).into_iter().collect::<Result<Vec<_>, _>>()?)
+        let runs = parallel(
+            jobs.into_iter()
+                .map(|job| {
+                    let conventional_run = &conventional_run;
+                    move || match job {
+                        Job::Failure(mut f) => f.run(duration, &mut |_| {}).map(|()| f.stats()),
+                        Job::Conventional(k) => conventional_run(k),
+                    }
+                })
+                .collect(),
+        )
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()?;
+        let (failed, mut others) = (runs[..motors].to_vec(), runs[motors..].to_vec().into_iter());
+        let bases = (0..motors)
+            .map(|k| {
+                if k == baseline_motor {
+                    conventional
+                        .clone()
+                        .expect("the baseline runs with the failures")
+                } else {
+                    others.next().expect("one run per other motor")
+                }
+            })
+            .collect();
+        (Some(failed), Some(bases))
     } else {
-        None
+        (None, None)
     };
     Ok(Tracking {
         trajectory: traj,
         duration,
         reversal,
         failures,
+        failure_baselines,
         failure_time,
         conventional,
         removed_line,
@@ -227,16 +272,8 @@ pub struct Probes {
     pub acceleration_error: f64,
 }
 
-/// Theory for the probes: `M_tot^-1 A` at the design posture.
-fn g_theory(mech: &Mechanism) -> DMatrix<f64> {
-    let q = &mech.posture;
-    let a = geartrain::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
-    let m_tot = geartrain::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
-    m_tot.lu().solve(&a).expect("positive definite")
-}
-
 fn probes_from(mech: &Mechanism, probes: &[scenario::Probe]) -> Probes {
-    let theory = g_theory(mech);
+    let theory = crate::matching::capacity_map(mech);
     let n = mech.arm.dof();
     let mut g = DMatrix::zeros(n, probes.len());
     let mut error = 0.0f64;
@@ -322,17 +359,6 @@ pub struct ScaledCapacity {
     pub theory: f64,
 }
 
-/// The design with every gear ratio (every element of A) scaled by `scale`.
-pub fn scaled_design(design: &Design, scale: f64) -> Design {
-    let mut d = design.clone();
-    for row in &mut d.structure_matrix {
-        for x in row.iter_mut() {
-            *x *= scale;
-        }
-    }
-    d
-}
-
 /// Everything `rbr verify` measured, and its verdicts.
 #[derive(Clone, Debug, Serialize)]
 pub struct Verification {
@@ -360,6 +386,8 @@ pub struct Verification {
     pub structure: Option<Structure>,
     /// Capacity of the design scaled by 0.7 and 1.4.
     pub scaled: Option<Vec<ScaledCapacity>>,
+    /// The gear-aware match the verified design came from (None: the rotor-only match).
+    pub gear_match: Option<crate::matching::GearMatch>,
     /// The verdicts.
     pub verdicts: Vec<Verdict>,
     /// Wall time, s.
@@ -381,17 +409,23 @@ impl From<Divergence> for VerifyError {
     }
 }
 
-/// Verify a design: lay out the train, prepare it, run every scenario and judge.
+/// Verify a design: apply the gear-aware match if the model asks for it, lay out the
+/// train, prepare it, run every scenario and judge.
 pub fn verify(
     model: &crate::model::Model,
     design: &Design,
     progress: &dyn Fn(&str),
 ) -> Result<Verification, VerifyError> {
     let start = std::time::Instant::now();
+    progress("gear-aware inertia match");
+    let (design, gear_match) =
+        crate::matching::matched(model, design).map_err(VerifyError::Input)?;
+    let design = &design;
     let mech = Mechanism::from_design(model, design).map_err(VerifyError::Input)?;
     let p = Prepared::new(&mech, &Conditions::default());
     progress(&describe(&p));
     let mut v = Verification::new(&p);
+    v.gear_match = gear_match;
     v.tracking = Some(tracking(&p, true, true, progress)?);
     progress("accel and structure probes");
     v.accel = Some(accel(&p)?);
@@ -399,7 +433,7 @@ pub fn verify(
     let mut scaled = Vec::new();
     for scale in [0.7, 1.4] {
         progress(&format!("capacity of the design with every ratio x{scale}"));
-        let m = Mechanism::from_design(model, &scaled_design(design, scale))
+        let m = Mechanism::from_design(model, &crate::matching::scaled_design(design, scale))
             .map_err(VerifyError::Input)?;
         let probes = accel(&Prepared::like(&m, &p))?;
         scaled.push(ScaledCapacity {
@@ -482,6 +516,7 @@ impl Verification {
             accel: None,
             structure: None,
             scaled: None,
+            gear_match: None,
             verdicts: Vec::new(),
             wall_time: 0.0,
         }
@@ -595,23 +630,28 @@ fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
                     c.max_error, r.max_error, c.rms_error, r.rms_error
                 ),
             );
-            if let Some(failures) = &t.failures {
-                let worst = failures.iter().map(|f| f.max_error).fold(0.0, f64::max);
-                let bound = FAIL_SAFE_FACTOR * c.max_error;
+            if let (Some(failures), Some(bases)) = (&t.failures, &t.failure_baselines) {
+                // Worst ratio of a failure's error to its conventional drive's.
+                let ratio = |k: usize| failures[k].max_error / bases[k].max_error;
+                let worst = (0..failures.len())
+                    .max_by(|&x, &y| ratio(x).total_cmp(&ratio(y)))
+                    .expect("motors");
                 verdict(
                     "fail-safe",
-                    worst <= bound,
-                    worst,
-                    bound,
+                    ratio(worst) <= FAIL_SAFE_FACTOR,
+                    ratio(worst),
+                    FAIL_SAFE_FACTOR,
                     format!(
-                        "largest tracking error (rad) after a single motor stops at t = {:.3} s, bound {FAIL_SAFE_FACTOR} x the conventional drive's; meshes then in backlash: {}",
+                        "largest tracking error after a single motor stops at t = {:.3} s over that of the conventional drive of the remaining lines (the figure is motor {}'s); meshes then in backlash: {}",
                         t.failure_time,
+                        worst + 1,
                         failures
                             .iter()
+                            .zip(bases)
                             .enumerate()
-                            .map(|(k, f)| format!(
-                                "motor {} fails: error {:.3e} rad, {} saturated updates, peak command {:.2} of the limit; in backlash: {}",
-                                k + 1, f.max_error, f.saturated, f.peak_torque_fraction, backlash_meshes(&t.meshes, f)
+                            .map(|(k, (f, b))| format!(
+                                "motor {} fails: error {:.3e} rad (conventional drive of the other lines: {:.3e} rad), {} saturated updates, peak command {:.2} of the limit; in backlash: {}",
+                                k + 1, f.max_error, b.max_error, f.saturated, f.peak_torque_fraction, backlash_meshes(&t.meshes, f)
                             ))
                             .collect::<Vec<_>>()
                             .join("; ")
@@ -668,6 +708,7 @@ fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
     out
 }
 
-/// After a failure the RBR drive is a conventional one with backlash: its error may be up
-/// to this multiple of the conventional baseline's.
+/// After a failure the RBR drive is a conventional one with backlash, plus the failed
+/// line's gears rattling in their backlash: its error may be up to this multiple of that of
+/// the conventional drive of the remaining lines.
 const FAIL_SAFE_FACTOR: f64 = 2.0;

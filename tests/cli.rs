@@ -333,8 +333,7 @@ fn verdict<'a>(list: &'a [serde_json::Value], name: &str) -> &'a serde_json::Val
 
 #[test]
 fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
-    // The paper's model: every verdict present with its figure; the backlash-free, structure
-    // matrix and acceleration verdicts hold; exit 0 exactly when all hold (else 1).
+    // The paper's model: every verdict present with its figure, every one holds, exit 0.
     let o = rbr(&["verify", PAPER_URDF_MODEL, "--json"]);
     let list = verdicts(&o);
     eprintln!("{}", stderr(&o));
@@ -349,19 +348,13 @@ fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
         "acceleration",
         "acceleration capacity",
     ] {
-        eprintln!("{}", verdict(&list, name));
+        let v = verdict(&list, name);
+        eprintln!("{v}");
+        assert_eq!(v["pass"], true, "{name}: {v}");
     }
-    for name in [
-        "backlash-free",
-        "structure matrix",
-        "acceleration",
-        "baseline loses contact",
-    ] {
-        assert_eq!(verdict(&list, name)["pass"], true, "{name}");
-    }
+    assert_eq!(list.len(), 9);
     assert_eq!(verdict(&list, "backlash-free")["figure"], 0.0);
-    let all = list.iter().all(|x| x["pass"] == true);
-    assert_eq!(o.status.code(), Some(if all { 0 } else { 1 }));
+    assert_eq!(o.status.code(), Some(0));
     assert!(stderr(&o).contains("dt "), "progress shows the time step");
 }
 

@@ -377,6 +377,7 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
                 arm: None,
                 structure: Some(p.clone()),
                 free: vec![],
+                gear_match: true,
                 gears: Default::default(),
                 ratings: vec![],
             };

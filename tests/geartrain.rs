@@ -4,7 +4,7 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 use rbr::geartrain::{self, GearRole, WheelKind};
-use rbr::mechanism;
+use rbr::mechanism::{self, Mechanism};
 use rbr::teeth::{self, ToothLimits};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -234,8 +234,10 @@ fn paper_structure_has_the_topology_of_eq3() {
 #[test]
 fn rotor_spin_alone_reflects_a_w_a_transposed() {
     // With every gear massless except the rotors' axial inertia w, the secondary inertia
-    // is A W A^T (the stators of the paper's arm never turn about the rotor axes).
-    let (m, _, mut mech) = mechanism_of("chen-yao-3dof");
+    // is A W A^T (the stators of the paper's arm never turn about the rotor axes). The
+    // paper's rotor-only match, before the gear-aware scaling.
+    let m = common::model("chen-yao-3dof");
+    let mut mech = Mechanism::from_design(&m, &rbr::design::design(&m).unwrap()).unwrap();
     for g in &mut mech.train.gears {
         g.mass = 0.0;
         g.inertia = if g.role == GearRole::Rotor {
@@ -382,7 +384,12 @@ fn design_output_directory_is_complete_and_deterministic() {
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
-    for f in ["design.json", "mechanism.urdf", "summary.txt"] {
+    for f in [
+        "design.json",
+        "gear_match.json",
+        "mechanism.urdf",
+        "summary.txt",
+    ] {
         let (x, y) = (
             std::fs::read(a.join(f)).unwrap(),
             std::fs::read(b.join(f)).unwrap(),
@@ -391,11 +398,20 @@ fn design_output_directory_is_complete_and_deterministic() {
     }
     let mech = mechanism::load(&a.join("mechanism.urdf")).unwrap();
     let graph = geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train).unwrap();
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(a.join("design.json")).unwrap()).unwrap();
-    let designed = rbr::design::from_rows(
-        &serde_json::from_value::<Vec<Vec<f64>>>(json["structure_matrix"].clone()).unwrap(),
-    );
+    let read = |f: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(a.join(f)).unwrap()).unwrap()
+    };
+    let a_of = |v: &serde_json::Value| {
+        rbr::design::from_rows(
+            &serde_json::from_value::<Vec<Vec<f64>>>(v["structure_matrix"].clone()).unwrap(),
+        )
+    };
+    // design.json is the paper's rotor-only match; the URDF realizes the gear-aware one,
+    // `scale` times it.
+    let (rotor_match, gear_match) = (read("design.json"), read("gear_match.json"));
+    let designed = a_of(&gear_match);
+    let scale = gear_match["scale"].as_f64().unwrap();
+    assert!((&designed - a_of(&rotor_match) * scale).amax() < 1e-12 * designed.amax());
     assert!((&graph - &designed).abs().max() <= 0.005 * designed.amax());
     let summary = std::fs::read_to_string(a.join("summary.txt")).unwrap();
     assert!(

@@ -16,10 +16,12 @@ pub fn model(name: &str) -> Model {
     .unwrap()
 }
 
-/// The model, its design and its mechanism (gear train laid out).
+/// The model, its design (gear-aware match applied as the model asks) and its mechanism
+/// (gear train laid out).
 pub fn mechanism_of(name: &str) -> (Model, Design, Mechanism) {
     let m = model(name);
     let d = rbr::design::design(&m).unwrap();
+    let (d, _) = rbr::matching::matched(&m, &d).unwrap();
     let mech = Mechanism::from_design(&m, &d).unwrap();
     (m, d, mech)
 }
