@@ -556,3 +556,45 @@ fn layout_rejects_skew_axes() {
         e.message
     );
 }
+
+#[test]
+fn velocity_torques_conserve_the_rigid_models_kinetic_energy() {
+    // Free motion of the rigid-mesh model (no torque, no gravity): M_tot q'' = -c(q, q').
+    // With c the Coriolis and centrifugal torques of M_tot(q), the kinetic energy
+    // 1/2 q'^T M_tot q' stays constant; RK4 over 0.2 s keeps it to 1e-7 relative.
+    let mech = common::mechanism("chen-yao-3dof");
+    let (arm, train) = (&mech.arm, &mech.train);
+    let accel = |q: &DVector<f64>, v: &DVector<f64>| -> DVector<f64> {
+        let m = geartrain::total_inertia(arm, q.as_slice(), train).unwrap();
+        let c = geartrain::velocity_torques(arm, q.as_slice(), v.as_slice(), train).unwrap();
+        m.lu().solve(&(-c)).unwrap()
+    };
+    let energy = |q: &DVector<f64>, v: &DVector<f64>| {
+        0.5 * v.dot(&(geartrain::total_inertia(arm, q.as_slice(), train).unwrap() * v))
+    };
+    let mut q = DVector::from_column_slice(&mech.posture);
+    let mut v = DVector::from_column_slice(&[3.0, -4.0, 5.0]);
+    let e0 = energy(&q, &v);
+    let h = 1e-3;
+    let mut moved = 0.0f64;
+    for _ in 0..200 {
+        let (k1q, k1v) = (v.clone(), accel(&q, &v));
+        let (k2q, k2v) = (&v + &k1v * (h / 2.0), accel(&(&q + &k1q * (h / 2.0)), &(&v + &k1v * (h / 2.0))));
+        let (k3q, k3v) = (&v + &k2v * (h / 2.0), accel(&(&q + &k2q * (h / 2.0)), &(&v + &k2v * (h / 2.0))));
+        let (k4q, k4v) = (&v + &k3v * h, accel(&(&q + &k3q * h), &(&v + &k3v * h)));
+        q += (k1q + k2q * 2.0 + k3q * 2.0 + k4q) * (h / 6.0);
+        v += (&k1v + &k2v * 2.0 + &k3v * 2.0 + &k4v) * (h / 6.0);
+        moved = moved.max((&q - DVector::from_column_slice(&mech.posture)).amax());
+    }
+    let e1 = energy(&q, &v);
+    assert!(moved > 0.5, "the arm moved {moved} rad");
+    assert!((e1 - e0).abs() < 1e-7 * e0, "energy {e0} -> {e1}");
+    // Without the Coriolis terms the energy drifts (the check can fail).
+    let drift = {
+        let (q0, v0) = (DVector::from_column_slice(&mech.posture), DVector::from_column_slice(&[3.0, -4.0, 5.0]));
+        let m0 = geartrain::total_inertia(arm, q0.as_slice(), train).unwrap();
+        let q1 = &q0 + &v0 * 0.2;
+        (energy(&q1, &v0) - 0.5 * v0.dot(&(m0 * &v0))).abs() / e0
+    };
+    assert!(drift > 1e-3, "M_tot varies along the path ({drift})");
+}
