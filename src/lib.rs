@@ -15,6 +15,7 @@ pub mod design;
 pub mod drive;
 pub mod error;
 pub mod geartrain;
+pub mod logs;
 pub mod matching;
 pub mod mechanism;
 pub mod model;

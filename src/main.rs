@@ -63,6 +63,8 @@ enum Command {
         /// Print the verdicts as a JSON array (name, pass, figure, bound, detail).
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        logs: LogArgs,
     },
     /// Simulate one scenario on an emitted mechanism (a directory from `rbr design -o`, or
     /// its mechanism.urdf) and print what it measured and the verdicts it supports.
@@ -75,7 +77,70 @@ enum Command {
         /// Print the verdicts as a JSON array.
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        logs: LogArgs,
     },
+}
+
+/// Where runs are logged (MCAP, Rerun .rrd, PNG per run).
+#[derive(clap::Args)]
+struct LogArgs {
+    /// Root of the run logs; files go to DIR/<model>/<run>.{mcap,rrd,png}.
+    #[arg(long, value_name = "DIR", default_value = "logs")]
+    log_dir: PathBuf,
+    /// Write no logs.
+    #[arg(long, conflicts_with = "log_dir")]
+    no_log: bool,
+    /// Record every N-th controller update (the controller runs at 5 kHz).
+    #[arg(long, value_name = "N", default_value_t = rbr::logs::DEFAULT_EVERY,
+          value_parser = clap::value_parser!(usize))]
+    log_every: usize,
+}
+
+impl LogArgs {
+    /// The log book for a model's runs, its directory checked writable before anything runs.
+    fn book(&self, model: &str) -> Result<Option<rbr::logs::LogBook>, InputError> {
+        if self.no_log {
+            return Ok(None);
+        }
+        if self.log_every == 0 {
+            return Err(InputError::new("0 is not a decimation")
+                .field("--log-every")
+                .fix("give N >= 1 (1 records every controller update)"));
+        }
+        let config = rbr::logs::LogConfig {
+            dir: self.log_dir.clone(),
+            every: self.log_every,
+        };
+        rbr::logs::LogBook::new(&config, model).map(Some).map_err(|e| {
+            InputError::new(format!("cannot write the run logs: {e}"))
+                .field("--log-dir")
+                .fix("give a directory you can write to, or --no-log")
+        })
+    }
+}
+
+/// Close the logs with the outcome (the verdicts, or why the runs stopped) and list them.
+fn close_logs(
+    book: Option<rbr::logs::LogBook>,
+    outcome: &Result<rbr::verify::Verification, String>,
+) -> Result<Option<String>, Failure> {
+    let Some(book) = book else { return Ok(None) };
+    let dir = book.dir().to_path_buf();
+    let (json, text) = match outcome {
+        Ok(v) => (
+            serde_json::to_string_pretty(&v.verdicts).expect("serializable"),
+            report::verification(v),
+        ),
+        Err(e) => (
+            serde_json::json!({ "stopped": e }).to_string(),
+            format!("run stopped: {e}\n"),
+        ),
+    };
+    let written = book
+        .finish(&json, &text)
+        .map_err(|e| Failure::Verdict(format!("error: writing the run logs in {}: {e}", dir.display())))?;
+    Ok(Some(report::logs(&written)))
 }
 
 /// How a command ended.
@@ -127,12 +192,33 @@ fn progress() -> impl Fn(&str) {
     move |line: &str| eprintln!("[{:6.1} s] {line}", start.elapsed().as_secs_f64())
 }
 
-/// Print a verification and turn failing verdicts into the exit status.
-fn finish(v: &rbr::verify::Verification, json: bool) -> Result<(), Failure> {
+/// Close the logs, print the verification (or why it stopped) and turn failing verdicts
+/// into the exit status.
+fn finish(
+    v: Result<rbr::verify::Verification, String>,
+    book: Option<rbr::logs::LogBook>,
+    json: bool,
+) -> Result<(), Failure> {
+    let logs = close_logs(book, &v)?;
+    let v = match v {
+        Ok(v) => v,
+        Err(e) => {
+            if let Some(l) = logs {
+                eprint!("{l}");
+            }
+            return Err(Failure::Verdict(format!("error: {e}")));
+        }
+    };
     if json {
         print_json(&v.verdicts);
+        if let Some(l) = &logs {
+            eprint!("{l}");
+        }
     } else {
-        print!("{}", report::verification(v));
+        print!("{}", report::verification(&v));
+        if let Some(l) = &logs {
+            print!("\n{l}");
+        }
     }
     if v.passed() {
         Ok(())
@@ -152,23 +238,31 @@ fn finish(v: &rbr::verify::Verification, json: bool) -> Result<(), Failure> {
 
 fn run(command: Command) -> Result<(), Failure> {
     match command {
-        Command::Verify { model: path, json } => {
+        Command::Verify {
+            model: path,
+            json,
+            logs,
+        } => {
             let path = match path {
                 Some(p) => p,
                 None => default_model()?,
             };
             let m = model::load(&path)?;
             let d = design::design(&m)?;
-            let v = rbr::verify::verify(&m, &d, &progress()).map_err(|e| match e {
-                rbr::verify::VerifyError::Input(e) => Failure::Input(e),
-                rbr::verify::VerifyError::Divergence(d) => Failure::Verdict(format!("error: {d}")),
-            })?;
-            finish(&v, json)
+            let book = logs.book(&m.name)?;
+            let v = rbr::verify::verify(&m, &d, &progress(), book.as_ref());
+            let v = match v {
+                Err(rbr::verify::VerifyError::Input(e)) => return Err(Failure::Input(e)),
+                Err(rbr::verify::VerifyError::Divergence(d)) => Err(format!("{d}")),
+                Ok(v) => Ok(v),
+            };
+            finish(v, book, json)
         }
         Command::Simulate {
             mechanism,
             scenario,
             json,
+            logs,
         } => {
             let file = if mechanism.is_dir() {
                 mechanism.join("mechanism.urdf")
@@ -176,9 +270,10 @@ fn run(command: Command) -> Result<(), Failure> {
                 mechanism
             };
             let mech = rbr::mechanism::load(&file)?;
-            let v = rbr::verify::simulate(&mech, scenario, &progress())
-                .map_err(|d| Failure::Verdict(format!("error: {d}")))?;
-            finish(&v, json)
+            let book = logs.book(&mech.name)?;
+            let v = rbr::verify::simulate(&mech, scenario, &progress(), book.as_ref())
+                .map_err(|d| d.to_string());
+            finish(v, book, json)
         }
         Command::Structures {
             dof,

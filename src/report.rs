@@ -651,3 +651,24 @@ pub fn verification(v: &crate::verify::Verification) -> String {
     );
     s
 }
+
+/// The run logs written: per run its files, samples and size.
+pub fn logs(written: &[(String, crate::logs::Written)]) -> String {
+    let mut s = String::from(
+        "Run logs (replay with `rerun FILE.mcap` or `rerun FILE.rrd`; plots in the .png):\n",
+    );
+    for (name, w) in written {
+        let rrd = w
+            .rrd
+            .as_ref()
+            .map_or(String::new(), |p| format!(", {}", p.display()));
+        s += &format!(
+            "  {name:<18} {}{rrd}, {} ({} samples, MCAP {} bytes)\n",
+            w.mcap.display(),
+            w.png.display(),
+            w.samples,
+            w.mcap_bytes
+        );
+    }
+    s
+}

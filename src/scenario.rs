@@ -866,7 +866,12 @@ pub struct Probe {
 /// Otherwise (probe 0.5 %, so the posture and M barely change) the joints move freely and
 /// `q - q* = g S2(t) + c r(t)` is fitted per joint over eight periods (S2 the double
 /// integral of the ramp r; c the drive's quasi-static deflection); g is the acceleration.
-pub fn probe(p: &Prepared, motor: usize, held: bool) -> Result<Probe, Divergence> {
+pub fn probe(
+    p: &Prepared,
+    motor: usize,
+    held: bool,
+    observer: &mut dyn FnMut(&Sample),
+) -> Result<Probe, Divergence> {
     let mech = &p.mech;
     let c = &p.conditions;
     let n = mech.arm.dof();
@@ -901,6 +906,8 @@ pub fn probe(p: &Prepared, motor: usize, held: bool) -> Result<Probe, Divergence
         .collect();
     let steps = (duration / p.dt).round() as usize;
     let average_from = ((duration - 4.0 * period) / p.dt).round() as usize;
+    let every = ((c.control_period / p.dt).round() as usize).max(1);
+    let desired = DVector::from_column_slice(&q0);
     let (mut s1, mut s2) = (0.0, 0.0);
     // Normal equations of the fit q - q* = g S2(t) + c r(t) per joint (c: the drive's
     // quasi-static deflection under the probe).
@@ -918,6 +925,20 @@ pub fn probe(p: &Prepared, motor: usize, held: bool) -> Result<Probe, Divergence
         xi[motor] += torque * ramp(t);
         let loads = drive.loads(&pos, &vel);
         world.apply_drive(&drive, &mech.train, &loads, xi.as_slice());
+        if step % every == 0 {
+            let tau = &controller.a * &xi;
+            observer(&Sample {
+                time: t,
+                positions: &pos,
+                velocities: &vel,
+                desired: &desired,
+                joint_torque_command: &tau,
+                joint_torque: &tau,
+                motor_command: &xi,
+                motor_applied: xi.as_slice(),
+                meshes: &loads,
+            });
+        }
         if held {
             let posed = mech.arm.pose(&theta);
             for j in 0..n {

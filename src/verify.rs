@@ -17,6 +17,7 @@
 
 use crate::design::{Design, rows};
 use crate::geartrain;
+use crate::logs::LogBook;
 use crate::mechanism::Mechanism;
 use crate::scenario::{
     self, Allocation, Conditions, Divergence, Prepared, RunStats, Sinusoid, Tracker,
@@ -86,6 +87,19 @@ pub fn reversal_trajectory(p: &Prepared) -> (Sinusoid, f64) {
     (with(lo), duration)
 }
 
+/// Run `f` with an observer logging run `name` of `mech` into `logs`, if given.
+fn logged<T>(
+    logs: Option<&LogBook>,
+    name: &str,
+    mech: &Mechanism,
+    f: impl FnOnce(&mut dyn FnMut(&scenario::Sample)) -> T,
+) -> T {
+    match logs {
+        Some(book) => book.run(name, mech, f),
+        None => f(&mut |_| {}),
+    }
+}
+
 /// Run jobs on every core (at most `available_parallelism` threads), results in job order.
 fn parallel<T: Send, F: FnOnce() -> T + Send>(jobs: Vec<F>) -> Vec<T> {
     let threads = std::thread::available_parallelism()
@@ -143,6 +157,7 @@ pub fn tracking(
     failures: bool,
     baseline: bool,
     progress: &dyn Fn(&str),
+    logs: Option<&LogBook>,
 ) -> Result<Tracking, Divergence> {
     let (traj, duration) = reversal_trajectory(p);
     let (conv_mech, removed_line) = scenario::conventional(&p.mech);
@@ -160,21 +175,21 @@ pub fn tracking(
         if baseline { " and conventional" } else { "" },
         p.dt
     ));
-    let conventional_run = |k: usize| {
+    // The conventional drive without motor k's line; the baseline's run is logged.
+    let conventional_run = |k: usize, logs: Option<&LogBook>| {
         let m = scenario::without_motor(&p.mech, k);
-        scenario::track(
-            &Prepared::like(&m, p),
-            traj.clone(),
-            Allocation::Conventional,
-            duration,
-        )
+        let pc = Prepared::like(&m, p);
+        logged(logs, "conventional", &m, |observer| {
+            let mut tracker = Tracker::new(&pc, traj.clone(), Allocation::Conventional);
+            tracker.run(duration, observer).map(|()| tracker.stats())
+        })
     };
     // The baseline on a second thread while reversal runs here.
     let (reversal_part, conventional) = std::thread::scope(|s| {
-        let conv = s.spawn(|| baseline.then(|| conventional_run(baseline_motor)));
-        let reversal = (|| {
+        let conv = s.spawn(|| baseline.then(|| conventional_run(baseline_motor, logs)));
+        let reversal = logged(logs, "reversal", &p.mech, |observer| {
             let mut tracker = Tracker::new(p, traj.clone(), Allocation::Redundant);
-            tracker.run(half, &mut |_| {})?;
+            tracker.run(half, observer)?;
             let at = tracker.time();
             let forks: Vec<Tracker> = (0..if failures { motors } else { 0 })
                 .map(|k| {
@@ -183,9 +198,9 @@ pub fn tracking(
                     f
                 })
                 .collect();
-            tracker.run(duration, &mut |_| {})?;
+            tracker.run(duration, observer)?;
             Ok::<_, Divergence>((tracker.stats(), forks, at))
-        })();
+        });
         (reversal, conv.join().expect("conventional run"))
     });
     let (reversal, forks, failure_time) = reversal_part?;
@@ -197,12 +212,13 @@ pub fn tracking(
             duration - failure_time
         ));
         enum Job<'a> {
-            Failure(Tracker<'a>),
+            Failure(usize, Tracker<'a>),
             Conventional(usize),
         }
         let jobs: Vec<Job> = forks
             .into_iter()
-            .map(Job::Failure)
+            .enumerate()
+            .map(|(k, f)| Job::Failure(k, f))
             .chain(
                 (0..motors)
                     .filter(|&k| k != baseline_motor)
@@ -214,8 +230,12 @@ pub fn tracking(
                 .map(|job| {
                     let conventional_run = &conventional_run;
                     move || match job {
-                        Job::Failure(mut f) => f.run(duration, &mut |_| {}).map(|()| f.stats()),
-                        Job::Conventional(k) => conventional_run(k),
+                        Job::Failure(k, mut f) => {
+                            logged(logs, &format!("failure-motor{}", k + 1), &p.mech, |o| {
+                                f.run(duration, o).map(|()| f.stats())
+                            })
+                        }
+                        Job::Conventional(k) => conventional_run(k, None),
                     }
                 })
                 .collect(),
@@ -319,22 +339,37 @@ fn deviation(m: &DMatrix<f64>, d: &DMatrix<f64>) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// One probe per motor, on every core.
-fn probes(p: &Prepared, held: bool) -> Result<Vec<scenario::Probe>, Divergence> {
+/// One probe per motor, on every core, logged as `<scenario>-motor<k>`.
+fn probes(
+    p: &Prepared,
+    held: bool,
+    logs: Option<&LogBook>,
+) -> Result<Vec<scenario::Probe>, Divergence> {
+    let scenario_name = if held { "structure" } else { "accel" };
     let jobs = (0..p.mech.train.motors.len())
-        .map(|k| move || scenario::probe(p, k, held))
+        .map(|k| {
+            move || {
+                logged(logs, &format!("{scenario_name}-motor{}", k + 1), &p.mech, |o| {
+                    scenario::probe(p, k, held, o)
+                })
+            }
+        })
         .collect();
     parallel(jobs).into_iter().collect()
 }
 
 /// The `accel` scenario: one free probe per motor.
-pub fn accel(p: &Prepared) -> Result<Probes, Divergence> {
-    Ok(probes_from(&p.mech, &probes(p, false)?))
+pub fn accel(p: &Prepared, logs: Option<&LogBook>) -> Result<Probes, Divergence> {
+    Ok(probes_from(&p.mech, &probes(p, false, logs)?))
 }
 
 /// The `structure` scenario: one held probe per motor, compared with `designed` (rows).
-pub fn structure(p: &Prepared, designed: &DMatrix<f64>) -> Result<Structure, Divergence> {
-    let probes = probes(p, true)?;
+pub fn structure(
+    p: &Prepared,
+    designed: &DMatrix<f64>,
+    logs: Option<&LogBook>,
+) -> Result<Structure, Divergence> {
+    let probes = probes(p, true, logs)?;
     let n = p.mech.arm.dof();
     let mut a = DMatrix::zeros(n, probes.len());
     for (k, pr) in probes.iter().enumerate() {
@@ -415,6 +450,7 @@ pub fn verify(
     model: &crate::model::Model,
     design: &Design,
     progress: &dyn Fn(&str),
+    logs: Option<&LogBook>,
 ) -> Result<Verification, VerifyError> {
     let start = std::time::Instant::now();
     progress("gear-aware inertia match");
@@ -426,16 +462,16 @@ pub fn verify(
     progress(&describe(&p));
     let mut v = Verification::new(&p);
     v.gear_match = gear_match;
-    v.tracking = Some(tracking(&p, true, true, progress)?);
+    v.tracking = Some(tracking(&p, true, true, progress, logs)?);
     progress("accel and structure probes");
-    v.accel = Some(accel(&p)?);
-    v.structure = Some(structure(&p, &design.a())?);
+    v.accel = Some(accel(&p, logs)?);
+    v.structure = Some(structure(&p, &design.a(), logs)?);
     let mut scaled = Vec::new();
     for scale in [0.7, 1.4] {
         progress(&format!("capacity of the design with every ratio x{scale}"));
         let m = Mechanism::from_design(model, &crate::matching::scaled_design(design, scale))
             .map_err(VerifyError::Input)?;
-        let probes = accel(&Prepared::like(&m, &p))?;
+        let probes = accel(&Prepared::like(&m, &p), None)?;
         scaled.push(ScaledCapacity {
             scale,
             measured: probes.capacity_measured,
@@ -455,20 +491,21 @@ pub fn simulate(
     mech: &Mechanism,
     scenario: Scenario,
     progress: &dyn Fn(&str),
+    logs: Option<&LogBook>,
 ) -> Result<Verification, Divergence> {
     let start = std::time::Instant::now();
     let p = Prepared::new(mech, &Conditions::default());
     progress(&describe(&p));
     let mut v = Verification::new(&p);
     match scenario {
-        Scenario::Reversal => v.tracking = Some(tracking(&p, false, false, progress)?),
-        Scenario::Failure => v.tracking = Some(tracking(&p, true, true, progress)?),
-        Scenario::Conventional => v.tracking = Some(tracking(&p, false, true, progress)?),
-        Scenario::Accel => v.accel = Some(accel(&p)?),
+        Scenario::Reversal => v.tracking = Some(tracking(&p, false, false, progress, logs)?),
+        Scenario::Failure => v.tracking = Some(tracking(&p, true, true, progress, logs)?),
+        Scenario::Conventional => v.tracking = Some(tracking(&p, false, true, progress, logs)?),
+        Scenario::Accel => v.accel = Some(accel(&p, logs)?),
         Scenario::Structure => {
             let a = geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train)
                 .expect("analysed train");
-            v.structure = Some(structure(&p, &a)?);
+            v.structure = Some(structure(&p, &a, logs)?);
         }
     }
     v.verdicts = verdicts(&v, &p);

@@ -1,0 +1,449 @@
+//! Run logs, one set per scenario run under `<dir>/<model>/<run>.*`:
+//! - `.mcap`: ROS 2 messages in CDR (zstd chunks, summary and index), which the Rerun
+//!   viewer and Foxglove decode into 3-D and plots (topics in `logs/README.md`);
+//! - `.rrd`: a Rerun recording (with the `rerun` cargo feature, on by default);
+//! - `.png`: joint torques, motor torques and mesh forces over time.
+//!
+//! Time is simulation time from the run's start (s); the MCAP stamps are that time in ns
+//! (before 1990, so Rerun puts them on a duration timeline). A run is recorded at every
+//! `every`-th controller update. Files are written as `<name>.partial` and renamed when
+//! finished, also when the run stopped early (divergence, interruption), so what is left
+//! is always complete and readable.
+
+pub mod cdr;
+mod plot;
+#[cfg(feature = "rerun")]
+mod rrd;
+
+use crate::drive::Flank;
+use crate::mechanism::Mechanism;
+use crate::scenario::Sample;
+use crate::simulation;
+use cdr::Cdr;
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// Where and how often runs are logged.
+#[derive(Clone, Debug)]
+pub struct LogConfig {
+    /// Root directory; runs go to `<dir>/<model>/`.
+    pub dir: PathBuf,
+    /// Record every this many controller updates (1 = every update, 5 kHz).
+    pub every: usize,
+}
+
+/// Default decimation: every 10th controller update (500 Hz).
+pub const DEFAULT_EVERY: usize = 10;
+
+impl LogConfig {
+    /// The directory for a model's runs, created and checked writable: an error names it.
+    pub fn model_dir(&self, model: &str) -> std::io::Result<PathBuf> {
+        let d = self.dir.join(model);
+        std::fs::create_dir_all(&d)?;
+        let probe = d.join(".rbr-write-test");
+        std::fs::write(&probe, b"")?;
+        std::fs::remove_file(&probe)?;
+        Ok(d)
+    }
+}
+
+/// One named time series per channel, for the plot.
+#[derive(Default)]
+pub struct Series {
+    /// Sample times, s.
+    pub time: Vec<f64>,
+    /// Resultant joint torques `A xi_applied`, N m, per joint.
+    pub joint_torque: Vec<Vec<f64>>,
+    /// Applied motor torques, N m, per motor.
+    pub motor_torque: Vec<Vec<f64>>,
+    /// Mesh contact forces, N, per mesh.
+    pub mesh_force: Vec<Vec<f64>>,
+}
+
+/// Channel ids of the MCAP file.
+struct Channels {
+    tf: u16,
+    joint_states: u16,
+    joint_command: u16,
+    motor_command: u16,
+    motor_applied: u16,
+    mesh_state: u16,
+    mesh_flank: u16,
+    verdicts: u16,
+}
+
+/// Names of what is logged, from the mechanism.
+struct Names {
+    joints: Vec<String>,
+    links: Vec<String>,
+    gear_joints: Vec<String>,
+    motors: Vec<String>,
+    meshes: Vec<String>,
+}
+
+/// The logs of one run being written.
+pub struct RunLog {
+    base: PathBuf,
+    mech: Mechanism,
+    mcap: mcap::Writer<BufWriter<File>>,
+    channels: Channels,
+    names: Names,
+    sequence: u32,
+    every: usize,
+    updates: usize,
+    series: Series,
+    #[cfg(feature = "rerun")]
+    rrd: rrd::Recording,
+}
+
+/// Where a run's files were written.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Written {
+    /// The MCAP file.
+    pub mcap: PathBuf,
+    /// The Rerun recording, if built with the `rerun` feature.
+    pub rrd: Option<PathBuf>,
+    /// The plot.
+    pub png: PathBuf,
+    /// Samples recorded.
+    pub samples: usize,
+    /// Bytes of the MCAP file.
+    pub mcap_bytes: u64,
+}
+
+fn partial(p: &Path) -> PathBuf {
+    let mut s = p.as_os_str().to_owned();
+    s.push(".partial");
+    PathBuf::from(s)
+}
+
+fn io_err<E: std::fmt::Display>(what: &Path) -> impl FnOnce(E) -> std::io::Error + '_ {
+    move |e| std::io::Error::other(format!("{}: {e}", what.display()))
+}
+
+impl RunLog {
+    /// Start the logs of run `run` of a mechanism in `dir` (`<dir>/<run>.*`), writing the
+    /// robot description and the static transforms at t = 0.
+    pub fn create(dir: &Path, run: &str, mech: &Mechanism, every: usize) -> std::io::Result<RunLog> {
+        let base = dir.join(run);
+        let path = base.with_extension("mcap");
+        let file = File::create(partial(&path)).map_err(io_err(&path))?;
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0)
+            .profile("ros2")
+            .library(format!("rbr {}", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(io_err(&path))?;
+        let no_meta = BTreeMap::new();
+        let mut add = |schema: &str, text: String, topic: &str| -> std::io::Result<u16> {
+            let s = w
+                .add_schema(schema, "ros2msg", text.as_bytes())
+                .map_err(io_err(&path))?;
+            w.add_channel(s, topic, "cdr", &no_meta).map_err(io_err(&path))
+        };
+        let js = "sensor_msgs/msg/JointState";
+        let description = add("std_msgs/msg/String", cdr::string_schema(), "/robot_description")?;
+        let tf_static = add("tf2_msgs/msg/TFMessage", cdr::tf_message_schema(), "/tf_static")?;
+        let channels = Channels {
+            tf: add("tf2_msgs/msg/TFMessage", cdr::tf_message_schema(), "/tf")?,
+            joint_states: add(js, cdr::joint_state_schema(), "/joint_states")?,
+            joint_command: add(js, cdr::joint_state_schema(), "/joint_torque_command")?,
+            motor_command: add(js, cdr::joint_state_schema(), "/motors/command")?,
+            motor_applied: add(js, cdr::joint_state_schema(), "/motors/applied")?,
+            mesh_state: add(js, cdr::joint_state_schema(), "/meshes/state")?,
+            mesh_flank: add(js, cdr::joint_state_schema(), "/meshes/flank")?,
+            verdicts: add("std_msgs/msg/String", cdr::string_schema(), "/verdicts")?,
+        };
+        let t = &mech.train;
+        let names = Names {
+            joints: mech.arm.joints.iter().map(|j| j.name.clone()).collect(),
+            links: mech.arm.links.iter().map(|l| l.name.clone()).collect(),
+            gear_joints: t.gears.iter().map(|g| format!("{}_joint", g.name)).collect(),
+            motors: t.motors.iter().map(|m| m.name.clone()).collect(),
+            meshes: t.meshes.iter().map(|m| m.name.clone()).collect(),
+        };
+        let mut log = RunLog {
+            #[cfg(feature = "rerun")]
+            rrd: rrd::Recording::create(&base.with_extension("rrd"), run, mech)?,
+            base,
+            mech: mech.clone(),
+            mcap: w,
+            channels,
+            sequence: 0,
+            every: every.max(1),
+            updates: 0,
+            series: Series {
+                joint_torque: vec![Vec::new(); mech.arm.dof()],
+                motor_torque: vec![Vec::new(); t.motors.len()],
+                mesh_force: vec![Vec::new(); t.meshes.len()],
+                ..Series::default()
+            },
+            names,
+        };
+        let urdf = mech.to_urdf();
+        log.write(description, 0.0, Cdr::new().string(&urdf).finish())?;
+        let fixed: Vec<(String, String, Isometry3<f64>)> = t
+            .gears
+            .iter()
+            .filter(|g| g.fixed)
+            .map(|g| {
+                (
+                    log.names.links[g.bearing].clone(),
+                    g.name.clone(),
+                    g.origin.isometry(),
+                )
+            })
+            .collect();
+        log.write(tf_static, 0.0, tf_message(0.0, &fixed))?;
+        Ok(log)
+    }
+
+    fn write(&mut self, channel: u16, t: f64, data: Vec<u8>) -> std::io::Result<()> {
+        let ns = (t * 1e9).round() as u64;
+        self.sequence += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time: ns,
+            publish_time: ns,
+        };
+        let path = self.base.with_extension("mcap");
+        self.mcap
+            .write_to_known_channel(&header, &data)
+            .map_err(io_err(&path))
+    }
+
+    /// Record a controller update (every `every`-th one is written).
+    pub fn record(&mut self, s: &Sample) -> std::io::Result<()> {
+        self.updates += 1;
+        if (self.updates - 1) % self.every != 0 {
+            return Ok(());
+        }
+        let t = s.time;
+        let mech = &self.mech;
+        let n = mech.arm.dof();
+        let p = s.positions;
+        let v = s.velocities;
+        // Moving frames: every primary joint, every free gear.
+        let mut frames = Vec::new();
+        for (j, joint) in mech.arm.joints.iter().enumerate() {
+            let rot = UnitQuaternion::from_axis_angle(&joint.unit_axis(), p[j]);
+            frames.push((
+                self.names.links[j].clone(),
+                self.names.links[j + 1].clone(),
+                joint.origin.isometry() * rot,
+            ));
+        }
+        let mut gear_pos = Vec::new();
+        let mut gear_vel = Vec::new();
+        let mut gear_names = Vec::new();
+        for (g, gear) in mech.train.gears.iter().enumerate() {
+            if let Some(c) = simulation::gear_coordinate(mech, g) {
+                let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), p[c]);
+                frames.push((
+                    self.names.links[gear.bearing].clone(),
+                    gear.name.clone(),
+                    gear.origin.isometry() * rot,
+                ));
+                gear_pos.push(p[c]);
+                gear_vel.push(v[c]);
+                gear_names.push(self.names.gear_joints[g].clone());
+            }
+        }
+        let joint_state = |names: &[String], pos: &[f64], vel: &[f64], eff: &[f64]| {
+            Cdr::new()
+                .header(t, "")
+                .strings(names)
+                .f64s(pos)
+                .f64s(vel)
+                .f64s(eff)
+                .finish()
+        };
+        let q: Vec<f64> = p.rows(0, n).iter().copied().collect();
+        let qd: Vec<f64> = v.rows(0, n).iter().copied().collect();
+        let tau: Vec<f64> = s.joint_torque.iter().copied().collect();
+        let tau_cmd: Vec<f64> = s.joint_torque_command.iter().copied().collect();
+        let xi_cmd: Vec<f64> = s.motor_command.iter().copied().collect();
+        let delta: Vec<f64> = s.meshes.iter().map(|m| m.delta).collect();
+        let force: Vec<f64> = s.meshes.iter().map(|m| m.force).collect();
+        let flank: Vec<f64> = s.meshes.iter().map(|m| flank_value(m.flank)).collect();
+        let c = &self.channels;
+        let msgs = [
+            (c.tf, tf_message(t, &frames)),
+            (c.joint_states, joint_state(&self.names.joints, &q, &qd, &tau)),
+            (c.joint_states, joint_state(&gear_names, &gear_pos, &gear_vel, &[])),
+            (c.joint_command, joint_state(&self.names.joints, &[], &[], &tau_cmd)),
+            (c.motor_command, joint_state(&self.names.motors, &[], &[], &xi_cmd)),
+            (c.motor_applied, joint_state(&self.names.motors, &[], &[], s.motor_applied)),
+            (c.mesh_state, joint_state(&self.names.meshes, &delta, &[], &force)),
+            (c.mesh_flank, joint_state(&self.names.meshes, &flank, &[], &[])),
+        ];
+        for (ch, data) in msgs {
+            self.write(ch, t, data)?;
+        }
+        #[cfg(feature = "rerun")]
+        self.rrd.record(s, &frames, &tau, &force, &flank);
+        let sr = &mut self.series;
+        sr.time.push(t);
+        for (j, x) in tau.iter().enumerate() {
+            sr.joint_torque[j].push(*x);
+        }
+        for (k, x) in s.motor_applied.iter().enumerate() {
+            sr.motor_torque[k].push(*x);
+        }
+        for (i, x) in force.iter().enumerate() {
+            sr.mesh_force[i].push(*x);
+        }
+        Ok(())
+    }
+
+    /// Finish the run's files: the verdicts (JSON in the MCAP, `verdicts_text` in the
+    /// recording) at the last time, the MCAP summary, the plot titled `title`; then rename
+    /// the files into place.
+    pub fn finish(
+        mut self,
+        verdicts_json: &str,
+        verdicts_text: &str,
+        title: &str,
+    ) -> std::io::Result<Written> {
+        let t_end = self.series.time.last().copied().unwrap_or(0.0);
+        let ch = self.channels.verdicts;
+        self.write(ch, t_end, Cdr::new().string(verdicts_json).finish())?;
+        let mcap_path = self.base.with_extension("mcap");
+        self.mcap.finish().map_err(io_err(&mcap_path))?;
+        drop(self.mcap);
+        std::fs::rename(partial(&mcap_path), &mcap_path)?;
+        // The image encoder goes by the extension: the partial plot ends in .png too.
+        let png = self.base.with_extension("png");
+        let png_partial = self.base.with_extension("partial.png");
+        plot::draw(&png_partial, title, &self.series, &self.mech).map_err(io_err(&png))?;
+        std::fs::rename(&png_partial, &png)?;
+        #[cfg(feature = "rerun")]
+        let rrd = Some(self.rrd.finish(verdicts_text)?);
+        #[cfg(not(feature = "rerun"))]
+        let rrd = None;
+        Ok(Written {
+            mcap_bytes: std::fs::metadata(&mcap_path)?.len(),
+            mcap: mcap_path,
+            rrd,
+            png,
+            samples: self.series.time.len(),
+        })
+    }
+}
+
+/// Contact flank as a number: +1 positive, 0 none, -1 negative.
+pub fn flank_value(f: Flank) -> f64 {
+    match f {
+        Flank::Positive => 1.0,
+        Flank::None => 0.0,
+        Flank::Negative => -1.0,
+    }
+}
+
+/// A tf2_msgs/TFMessage of (parent, child, pose of child in parent) at time t.
+fn tf_message(t: f64, frames: &[(String, String, Isometry3<f64>)]) -> Vec<u8> {
+    let mut c = Cdr::new();
+    c.u32(frames.len() as u32);
+    for (parent, child, x) in frames {
+        let (tr, r) = (x.translation.vector, x.rotation);
+        c.header(t, parent)
+            .string(child)
+            .f64(tr.x)
+            .f64(tr.y)
+            .f64(tr.z)
+            .f64(r.i)
+            .f64(r.j)
+            .f64(r.k)
+            .f64(r.w);
+    }
+    c.finish()
+}
+
+/// The logs of every run of one verification or simulation: runs add their logs as they
+/// end (also when they fail); `finish` writes the verdicts into each and closes them.
+pub struct LogBook {
+    dir: PathBuf,
+    every: usize,
+    runs: std::sync::Mutex<Vec<(String, RunLog)>>,
+    errors: std::sync::Mutex<Vec<String>>,
+}
+
+impl LogBook {
+    /// A log book writing to `<config.dir>/<model>/`, checked writable now (before any
+    /// simulation): the error names the directory.
+    pub fn new(config: &LogConfig, model: &str) -> std::io::Result<LogBook> {
+        let dir = config
+            .model_dir(model)
+            .map_err(|e| std::io::Error::other(format!("{}: {e}", config.dir.join(model).display())))?;
+        Ok(LogBook {
+            dir,
+            every: config.every,
+            runs: Default::default(),
+            errors: Default::default(),
+        })
+    }
+
+    /// The directory the files go to.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Run `f` with an observer that logs run `name` of `mech`; the log is kept (whatever
+    /// `f` returns) until [`LogBook::finish`].
+    pub fn run<T>(
+        &self,
+        name: &str,
+        mech: &Mechanism,
+        f: impl FnOnce(&mut dyn FnMut(&Sample)) -> T,
+    ) -> T {
+        let mut log = match RunLog::create(&self.dir, name, mech, self.every) {
+            Ok(l) => Some(l),
+            Err(e) => {
+                self.errors.lock().expect("errors").push(e.to_string());
+                None
+            }
+        };
+        let mut failed = None;
+        let out = f(&mut |s: &Sample| {
+            if let Some(l) = log.as_mut()
+                && failed.is_none()
+                && let Err(e) = l.record(s)
+            {
+                failed = Some(e.to_string());
+            }
+        });
+        if let Some(e) = failed {
+            self.errors.lock().expect("errors").push(e);
+        }
+        if let Some(l) = log {
+            self.runs.lock().expect("runs").push((name.to_string(), l));
+        }
+        out
+    }
+
+    /// Close every run's files with the verdicts (JSON and text); runs in name order.
+    /// Returns what was written, or every error met while logging.
+    pub fn finish(self, verdicts_json: &str, verdicts_text: &str) -> Result<Vec<(String, Written)>, String> {
+        let mut runs = self.runs.into_inner().expect("runs");
+        runs.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut errors = self.errors.into_inner().expect("errors");
+        let mut written = Vec::new();
+        for (name, log) in runs {
+            let title = format!("{} — {name}", log.mech.name);
+            match log.finish(verdicts_json, verdicts_text, &title) {
+                Ok(w) => written.push((name, w)),
+                Err(e) => errors.push(e.to_string()),
+            }
+        }
+        if errors.is_empty() {
+            Ok(written)
+        } else {
+            Err(errors.join("; "))
+        }
+    }
+}

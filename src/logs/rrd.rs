@@ -1,0 +1,210 @@
+//! The Rerun recording of a run (`rerun` feature). Entities:
+//! - `mechanism/<link>/<link>/...`: every primary link, nested as in the URDF, with its
+//!   transform over time and a rod from its joint to the next one;
+//!   `.../<gear>` every gear on its bearing link, its wheels as cylinders (pitch radius,
+//!   face width), green while all its meshes are in contact, red when one is in backlash;
+//! - `plots/joint_torque/<joint>` (N m), `plots/motor_command/<motor>`,
+//!   `plots/motor_applied/<motor>` (N m), `plots/mesh_force/<mesh>` (N),
+//!   `plots/mesh_flank/<mesh>` (+1, 0, -1): scalars over time;
+//! - `verdicts`: the verdicts as a text document.
+//!
+//! Timeline `sim_time`: simulation time (s).
+
+use crate::mechanism::Mechanism;
+use crate::scenario::Sample;
+use nalgebra::Isometry3;
+use rerun::{RecordingStream, RecordingStreamBuilder};
+use std::path::{Path, PathBuf};
+
+/// A recording being written.
+pub struct Recording {
+    rec: RecordingStream,
+    path: PathBuf,
+    /// Entity path of every link (base first) and of every gear.
+    link_paths: Vec<String>,
+    gear_paths: Vec<String>,
+    /// Child-frame name -> entity path, for the transforms.
+    frame_paths: std::collections::HashMap<String, String>,
+    /// Per gear: whether it was last drawn in contact.
+    gear_in_contact: Vec<Option<bool>>,
+    /// Per gear: indices of its meshes.
+    gear_meshes: Vec<Vec<usize>>,
+    mech: Mechanism,
+}
+
+fn err(path: &Path) -> impl FnOnce(rerun::RecordingStreamError) -> std::io::Error + '_ {
+    move |e| std::io::Error::other(format!("{}: {e}", path.display()))
+}
+
+impl Recording {
+    /// Start a recording saved to `path` (written as `<path>.partial` until finished).
+    pub fn create(path: &Path, run: &str, mech: &Mechanism) -> std::io::Result<Recording> {
+        let partial = super::partial(path);
+        let rec = RecordingStreamBuilder::new("rbr")
+            .recording_name(format!("{}/{run}", mech.name))
+            .save(&partial)
+            .map_err(|e| std::io::Error::other(format!("{}: {e}", path.display())))?;
+        let links = &mech.arm.links;
+        let mut link_paths = vec![format!("mechanism/{}", links[0].name)];
+        for l in &links[1..] {
+            let p = format!("{}/{}", link_paths.last().expect("base"), l.name);
+            link_paths.push(p);
+        }
+        let t = &mech.train;
+        let gear_paths: Vec<String> = t
+            .gears
+            .iter()
+            .map(|g| format!("{}/{}", link_paths[g.bearing], g.name))
+            .collect();
+        let mut frame_paths = std::collections::HashMap::new();
+        for (l, p) in links.iter().zip(&link_paths) {
+            frame_paths.insert(l.name.clone(), p.clone());
+        }
+        for (g, p) in t.gears.iter().zip(&gear_paths) {
+            frame_paths.insert(g.name.clone(), p.clone());
+        }
+        let gear_meshes = (0..t.gears.len())
+            .map(|g| {
+                t.meshes
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, m)| m.a.0 == g || m.b.0 == g)
+                    .map(|(i, _)| i)
+                    .collect()
+            })
+            .collect();
+        let r = Recording {
+            rec,
+            path: path.to_path_buf(),
+            link_paths,
+            gear_paths,
+            frame_paths,
+            gear_in_contact: vec![None; t.gears.len()],
+            gear_meshes,
+            mech: mech.clone(),
+        };
+        r.static_geometry()?;
+        Ok(r)
+    }
+
+    /// Rods along the links, fixed gears' placement, coordinate convention.
+    fn static_geometry(&self) -> std::io::Result<()> {
+        let rec = &self.rec;
+        let e = err(&self.path);
+        rec.log_static("mechanism", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())
+            .map_err(e)?;
+        let arm = &self.mech.arm;
+        for (i, p) in self.link_paths.iter().enumerate() {
+            if let Some(j) = arm.joints.get(i) {
+                let to = j.origin.xyz;
+                rec.log_static(
+                    format!("{p}/rod"),
+                    &rerun::LineStrips3D::new([[[0.0f32; 3], to.map(|x| x as f32)]])
+                        .with_colors([rerun::Color::from_rgb(190, 190, 200)])
+                        .with_radii([0.004f32]),
+                )
+                .map_err(err(&self.path))?;
+            }
+        }
+        for (g, gear) in self.mech.train.gears.iter().enumerate() {
+            if gear.fixed {
+                rec.log_static(self.gear_paths[g].as_str(), &transform(&gear.origin.isometry()))
+                    .map_err(err(&self.path))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Log one recorded instant: moving frames (parent, child, pose), joint torques (N m),
+    /// mesh forces (N) and flanks.
+    pub fn record(
+        &mut self,
+        s: &Sample,
+        frames: &[(String, String, Isometry3<f64>)],
+        joint_torque: &[f64],
+        mesh_force: &[f64],
+        mesh_flank: &[f64],
+    ) {
+        // A recording that fails to log (e.g. a full disk) loses samples; the MCAP file,
+        // written first, reports such errors.
+        let rec = &self.rec;
+        rec.set_duration_secs("sim_time", s.time);
+        for (_, child, x) in frames {
+            if let Some(p) = self.frame_paths.get(child) {
+                let _ = rec.log(p.as_str(), &transform(x));
+            }
+        }
+        let mech = &self.mech;
+        for (g, gear) in mech.train.gears.iter().enumerate() {
+            let contact = self.gear_meshes[g].iter().all(|&i| mesh_flank[i] != 0.0);
+            if self.gear_in_contact[g] != Some(contact) {
+                self.gear_in_contact[g] = Some(contact);
+                let colour = if contact {
+                    rerun::Color::from_rgb(40, 170, 60)
+                } else {
+                    rerun::Color::from_rgb(220, 40, 40)
+                };
+                let wheels = &gear.wheels;
+                let _ = rec.log(
+                    format!("{}/wheels", self.gear_paths[g]),
+                    &rerun::Cylinders3D::from_lengths_and_radii(
+                        wheels.iter().map(|w| (w.module * 6.0) as f32),
+                        wheels.iter().map(|w| w.pitch_radius() as f32),
+                    )
+                    .with_centers(wheels.iter().map(|w| [0.0, 0.0, w.axial_offset as f32]))
+                    .with_colors(wheels.iter().map(|_| colour)),
+                );
+            }
+        }
+        for (j, x) in joint_torque.iter().enumerate() {
+            let name = &mech.arm.joints[j].name;
+            let _ = rec.log(format!("plots/joint_torque/{name}"), &rerun::Scalars::single(*x));
+        }
+        for (k, m) in mech.train.motors.iter().enumerate() {
+            let _ = rec.log(
+                format!("plots/motor_command/{}", m.name),
+                &rerun::Scalars::single(s.motor_command[k]),
+            );
+            let _ = rec.log(
+                format!("plots/motor_applied/{}", m.name),
+                &rerun::Scalars::single(s.motor_applied[k]),
+            );
+        }
+        for (i, m) in mech.train.meshes.iter().enumerate() {
+            let _ = rec.log(
+                format!("plots/mesh_force/{}", m.name),
+                &rerun::Scalars::single(mesh_force[i]),
+            );
+            let _ = rec.log(
+                format!("plots/mesh_flank/{}", m.name),
+                &rerun::Scalars::single(mesh_flank[i]),
+            );
+        }
+    }
+
+    /// Log the verdicts (text), flush, and move the file into place.
+    pub fn finish(self, verdicts: &str) -> std::io::Result<PathBuf> {
+        let e = err(&self.path);
+        self.rec
+            .log_static(
+                "verdicts",
+                &rerun::TextDocument::new(verdicts).with_media_type(rerun::MediaType::plain_text()),
+            )
+            .map_err(e)?;
+        self.rec
+            .flush_blocking()
+            .map_err(|e| std::io::Error::other(format!("{}: {e}", self.path.display())))?;
+        drop(self.rec);
+        std::fs::rename(super::partial(&self.path), &self.path)?;
+        Ok(self.path)
+    }
+}
+
+fn transform(x: &Isometry3<f64>) -> rerun::Transform3D {
+    let t = x.translation.vector;
+    let q = x.rotation;
+    rerun::Transform3D::from_translation_rotation(
+        [t.x as f32, t.y as f32, t.z as f32],
+        rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
+    )
+}
