@@ -102,11 +102,34 @@ fn simulation(c: &mut Criterion) {
             .expect("stable")
         })
     });
+    // The same slice logged at the default decimation (MCAP, and .rrd with the rerun
+    // feature; the PNG is drawn at the end of each run, outside the loop).
+    let dir = tempfile::tempdir().expect("temporary directory");
+    c.bench_function("reversal, 10 ms simulated, logged, chen-yao-3dof", |b| {
+        b.iter(|| {
+            let mut log = rbr::logs::RunLog::create(
+                dir.path(),
+                "bench",
+                &prepared.mech,
+                rbr::logs::DEFAULT_EVERY,
+            )
+            .expect("writable");
+            let mut tracker = rbr::scenario::Tracker::new(
+                &prepared,
+                traj.clone(),
+                rbr::scenario::Allocation::Redundant,
+            );
+            tracker
+                .run(0.01, &mut |s| log.record(s).expect("written"))
+                .expect("stable");
+            log
+        })
+    });
 }
 
 criterion_group! {
     name = benches;
-    config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(4));
+    config = Criterion::default().without_plots().sample_size(20).measurement_time(std::time::Duration::from_secs(4));
     targets = enumeration, design, design_layout_emit, simulation
 }
 criterion_main!(benches);

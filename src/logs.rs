@@ -127,7 +127,12 @@ fn io_err<E: std::fmt::Display>(what: &Path) -> impl FnOnce(E) -> std::io::Error
 impl RunLog {
     /// Start the logs of run `run` of a mechanism in `dir` (`<dir>/<run>.*`), writing the
     /// robot description and the static transforms at t = 0.
-    pub fn create(dir: &Path, run: &str, mech: &Mechanism, every: usize) -> std::io::Result<RunLog> {
+    pub fn create(
+        dir: &Path,
+        run: &str,
+        mech: &Mechanism,
+        every: usize,
+    ) -> std::io::Result<RunLog> {
         let base = dir.join(run);
         let path = base.with_extension("mcap");
         let file = File::create(partial(&path)).map_err(io_err(&path))?;
@@ -143,11 +148,20 @@ impl RunLog {
             let s = w
                 .add_schema(schema, "ros2msg", text.as_bytes())
                 .map_err(io_err(&path))?;
-            w.add_channel(s, topic, "cdr", &no_meta).map_err(io_err(&path))
+            w.add_channel(s, topic, "cdr", &no_meta)
+                .map_err(io_err(&path))
         };
         let js = "sensor_msgs/msg/JointState";
-        let description = add("std_msgs/msg/String", cdr::string_schema(), "/robot_description")?;
-        let tf_static = add("tf2_msgs/msg/TFMessage", cdr::tf_message_schema(), "/tf_static")?;
+        let description = add(
+            "std_msgs/msg/String",
+            cdr::string_schema(),
+            "/robot_description",
+        )?;
+        let tf_static = add(
+            "tf2_msgs/msg/TFMessage",
+            cdr::tf_message_schema(),
+            "/tf_static",
+        )?;
         let channels = Channels {
             tf: add("tf2_msgs/msg/TFMessage", cdr::tf_message_schema(), "/tf")?,
             joint_states: add(js, cdr::joint_state_schema(), "/joint_states")?,
@@ -162,7 +176,11 @@ impl RunLog {
         let names = Names {
             joints: mech.arm.joints.iter().map(|j| j.name.clone()).collect(),
             links: mech.arm.links.iter().map(|l| l.name.clone()).collect(),
-            gear_joints: t.gears.iter().map(|g| format!("{}_joint", g.name)).collect(),
+            gear_joints: t
+                .gears
+                .iter()
+                .map(|g| format!("{}_joint", g.name))
+                .collect(),
             motors: t.motors.iter().map(|m| m.name.clone()).collect(),
             meshes: t.meshes.iter().map(|m| m.name.clone()).collect(),
         };
@@ -274,13 +292,34 @@ impl RunLog {
         let c = &self.channels;
         let msgs = [
             (c.tf, tf_message(t, &frames)),
-            (c.joint_states, joint_state(&self.names.joints, &q, &qd, &tau)),
-            (c.joint_states, joint_state(&gear_names, &gear_pos, &gear_vel, &[])),
-            (c.joint_command, joint_state(&self.names.joints, &[], &[], &tau_cmd)),
-            (c.motor_command, joint_state(&self.names.motors, &[], &[], &xi_cmd)),
-            (c.motor_applied, joint_state(&self.names.motors, &[], &[], s.motor_applied)),
-            (c.mesh_state, joint_state(&self.names.meshes, &delta, &[], &force)),
-            (c.mesh_flank, joint_state(&self.names.meshes, &flank, &[], &[])),
+            (
+                c.joint_states,
+                joint_state(&self.names.joints, &q, &qd, &tau),
+            ),
+            (
+                c.joint_states,
+                joint_state(&gear_names, &gear_pos, &gear_vel, &[]),
+            ),
+            (
+                c.joint_command,
+                joint_state(&self.names.joints, &[], &[], &tau_cmd),
+            ),
+            (
+                c.motor_command,
+                joint_state(&self.names.motors, &[], &[], &xi_cmd),
+            ),
+            (
+                c.motor_applied,
+                joint_state(&self.names.motors, &[], &[], s.motor_applied),
+            ),
+            (
+                c.mesh_state,
+                joint_state(&self.names.meshes, &delta, &[], &force),
+            ),
+            (
+                c.mesh_flank,
+                joint_state(&self.names.meshes, &flank, &[], &[]),
+            ),
         ];
         for (ch, data) in msgs {
             self.write(ch, t, data)?;
@@ -377,9 +416,9 @@ impl LogBook {
     /// A log book writing to `<config.dir>/<model>/`, checked writable now (before any
     /// simulation): the error names the directory.
     pub fn new(config: &LogConfig, model: &str) -> std::io::Result<LogBook> {
-        let dir = config
-            .model_dir(model)
-            .map_err(|e| std::io::Error::other(format!("{}: {e}", config.dir.join(model).display())))?;
+        let dir = config.model_dir(model).map_err(|e| {
+            std::io::Error::other(format!("{}: {e}", config.dir.join(model).display()))
+        })?;
         Ok(LogBook {
             dir,
             every: config.every,
@@ -428,7 +467,11 @@ impl LogBook {
 
     /// Close every run's files with the verdicts (JSON and text); runs in name order.
     /// Returns what was written, or every error met while logging.
-    pub fn finish(self, verdicts_json: &str, verdicts_text: &str) -> Result<Vec<(String, Written)>, String> {
+    pub fn finish(
+        self,
+        verdicts_json: &str,
+        verdicts_text: &str,
+    ) -> Result<Vec<(String, Written)>, String> {
         let mut runs = self.runs.into_inner().expect("runs");
         runs.sort_by(|a, b| a.0.cmp(&b.0));
         let mut errors = self.errors.into_inner().expect("errors");

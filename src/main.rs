@@ -112,11 +112,13 @@ impl LogArgs {
             dir: self.log_dir.clone(),
             every: self.log_every,
         };
-        rbr::logs::LogBook::new(&config, model).map(Some).map_err(|e| {
-            InputError::new(format!("cannot write the run logs: {e}"))
-                .field("--log-dir")
-                .fix("give a directory you can write to, or --no-log")
-        })
+        rbr::logs::LogBook::new(&config, model)
+            .map(Some)
+            .map_err(|e| {
+                InputError::new(format!("cannot write the run logs: {e}"))
+                    .field("--log-dir")
+                    .fix("give a directory you can write to, or --no-log")
+            })
     }
 }
 
@@ -137,9 +139,12 @@ fn close_logs(
             format!("run stopped: {e}\n"),
         ),
     };
-    let written = book
-        .finish(&json, &text)
-        .map_err(|e| Failure::Verdict(format!("error: writing the run logs in {}: {e}", dir.display())))?;
+    let written = book.finish(&json, &text).map_err(|e| {
+        Failure::Verdict(format!(
+            "error: writing the run logs in {}: {e}",
+            dir.display()
+        ))
+    })?;
     Ok(Some(report::logs(&written)))
 }
 

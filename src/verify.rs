@@ -349,9 +349,12 @@ fn probes(
     let jobs = (0..p.mech.train.motors.len())
         .map(|k| {
             move || {
-                logged(logs, &format!("{scenario_name}-motor{}", k + 1), &p.mech, |o| {
-                    scenario::probe(p, k, held, o)
-                })
+                logged(
+                    logs,
+                    &format!("{scenario_name}-motor{}", k + 1),
+                    &p.mech,
+                    |o| scenario::probe(p, k, held, o),
+                )
             }
         })
         .collect();

@@ -579,8 +579,14 @@ fn velocity_torques_conserve_the_rigid_models_kinetic_energy() {
     let mut moved = 0.0f64;
     for _ in 0..200 {
         let (k1q, k1v) = (v.clone(), accel(&q, &v));
-        let (k2q, k2v) = (&v + &k1v * (h / 2.0), accel(&(&q + &k1q * (h / 2.0)), &(&v + &k1v * (h / 2.0))));
-        let (k3q, k3v) = (&v + &k2v * (h / 2.0), accel(&(&q + &k2q * (h / 2.0)), &(&v + &k2v * (h / 2.0))));
+        let (k2q, k2v) = (
+            &v + &k1v * (h / 2.0),
+            accel(&(&q + &k1q * (h / 2.0)), &(&v + &k1v * (h / 2.0))),
+        );
+        let (k3q, k3v) = (
+            &v + &k2v * (h / 2.0),
+            accel(&(&q + &k2q * (h / 2.0)), &(&v + &k2v * (h / 2.0))),
+        );
         let (k4q, k4v) = (&v + &k3v * h, accel(&(&q + &k3q * h), &(&v + &k3v * h)));
         q += (k1q + k2q * 2.0 + k3q * 2.0 + k4q) * (h / 6.0);
         v += (&k1v + &k2v * 2.0 + &k3v * 2.0 + &k4v) * (h / 6.0);
@@ -591,7 +597,10 @@ fn velocity_torques_conserve_the_rigid_models_kinetic_energy() {
     assert!((e1 - e0).abs() < 1e-7 * e0, "energy {e0} -> {e1}");
     // Without the Coriolis terms the energy drifts (the check can fail).
     let drift = {
-        let (q0, v0) = (DVector::from_column_slice(&mech.posture), DVector::from_column_slice(&[3.0, -4.0, 5.0]));
+        let (q0, v0) = (
+            DVector::from_column_slice(&mech.posture),
+            DVector::from_column_slice(&[3.0, -4.0, 5.0]),
+        );
         let m0 = geartrain::total_inertia(arm, q0.as_slice(), train).unwrap();
         let q1 = &q0 + &v0 * 0.2;
         (energy(&q1, &v0) - 0.5 * v0.dot(&(m0 * &v0))).abs() / e0

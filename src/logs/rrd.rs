@@ -108,8 +108,11 @@ impl Recording {
         }
         for (g, gear) in self.mech.train.gears.iter().enumerate() {
             if gear.fixed {
-                rec.log_static(self.gear_paths[g].as_str(), &transform(&gear.origin.isometry()))
-                    .map_err(err(&self.path))?;
+                rec.log_static(
+                    self.gear_paths[g].as_str(),
+                    &transform(&gear.origin.isometry()),
+                )
+                .map_err(err(&self.path))?;
             }
         }
         Ok(())
@@ -158,7 +161,10 @@ impl Recording {
         }
         for (j, x) in joint_torque.iter().enumerate() {
             let name = &mech.arm.joints[j].name;
-            let _ = rec.log(format!("plots/joint_torque/{name}"), &rerun::Scalars::single(*x));
+            let _ = rec.log(
+                format!("plots/joint_torque/{name}"),
+                &rerun::Scalars::single(*x),
+            );
         }
         for (k, m) in mech.train.motors.iter().enumerate() {
             let _ = rec.log(
