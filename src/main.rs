@@ -164,6 +164,8 @@ impl From<InputError> for Failure {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Ctrl-C stops the runs at their next step; their logs are then closed and kept.
+    let _ = ctrlc::set_handler(rbr::scenario::interrupt);
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Input(e)) => {

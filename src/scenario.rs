@@ -799,12 +799,27 @@ pub struct Divergence {
 
 impl std::fmt::Display for Divergence {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "the simulation diverged at t = {:.6} s: {}",
-            self.time, self.quantity
-        )
+        if self.quantity == INTERRUPTED {
+            write!(f, "the run was interrupted at t = {:.6} s", self.time)
+        } else {
+            write!(
+                f,
+                "the simulation diverged at t = {:.6} s: {}",
+                self.time, self.quantity
+            )
+        }
     }
+}
+
+/// The quantity of a run stopped by [`interrupt`].
+const INTERRUPTED: &str = "interrupted (Ctrl-C)";
+
+static INTERRUPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Ask every run to stop at its next step (e.g. on Ctrl-C): each returns a [`Divergence`]
+/// naming the interruption, so its logs are closed as for any other stop.
+pub fn interrupt() {
+    INTERRUPT.store(true, std::sync::atomic::Ordering::Relaxed);
 }
 
 /// Largest joint or gear rate still taken as physical, rad/s.
@@ -818,6 +833,12 @@ fn check_finite(
     p: &DVector<f64>,
     v: &DVector<f64>,
 ) -> Result<(), Divergence> {
+    if INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+        return Err(Divergence {
+            time: t,
+            quantity: INTERRUPTED.into(),
+        });
+    }
     let bad = (0..p.len()).find(|&k| !p[k].is_finite() || !(v[k].abs() <= RATE_LIMIT));
     let Some(k) = bad else { return Ok(()) };
     let n = mech.arm.dof();

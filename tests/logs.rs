@@ -224,3 +224,45 @@ fn a_diverging_run_leaves_complete_readable_logs() {
         "messages end at the divergence"
     );
 }
+
+#[test]
+fn ctrl_c_stops_the_run_and_leaves_complete_logs() {
+    let dir = tempfile::tempdir().unwrap();
+    let mech_dir = paper_mechanism(dir.path());
+    let logs = dir.path().join("logs");
+    let child = Command::new(env!("CARGO_BIN_EXE_rbr"))
+        .args([
+            "simulate",
+            mech_dir.to_str().unwrap(),
+            "--scenario",
+            "reversal",
+            "--log-dir",
+        ])
+        .arg(&logs)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let run_dir = logs.join("chen-yao-3dof");
+    // Interrupt once the run is under way (its partial MCAP exists).
+    let start = std::time::Instant::now();
+    while !run_dir.join("reversal.mcap.partial").exists() {
+        assert!(start.elapsed().as_secs() < 30, "the run never started");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("interrupted at t = "), "{err}");
+    let bytes = std::fs::read(run_dir.join("reversal.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    assert!(summary.stats.expect("statistics").message_count > 10);
+    assert!(run_dir.join("reversal.png").is_file());
+    assert!(!run_dir.join("reversal.mcap.partial").exists());
+}
