@@ -29,6 +29,18 @@ fn paper_mechanism(dir: &Path) -> PathBuf {
     out
 }
 
+/// `rbr simulate MECH --scenario SCENARIO --log-dir LOGS`.
+fn simulate_logged(mech: &Path, scenario: &str, logs: &Path) -> std::process::Output {
+    rbr(&[
+        "simulate",
+        mech.to_str().unwrap(),
+        "--scenario",
+        scenario,
+        "--log-dir",
+        logs.to_str().unwrap(),
+    ])
+}
+
 /// The interpreter of the venv .ci/run makes, and the rerun CLI next to it.
 fn tools() -> Option<(PathBuf, PathBuf)> {
     let Some(python) = std::env::var_os("RBR_PYTHON") else {
@@ -54,14 +66,7 @@ fn reversal_logs_decode_semantically_with_the_real_tools() {
     let dir = tempfile::tempdir().unwrap();
     let mech_dir = paper_mechanism(dir.path());
     let logs = dir.path().join("logs");
-    let o = rbr(&[
-        "simulate",
-        mech_dir.to_str().unwrap(),
-        "--scenario",
-        "reversal",
-        "--log-dir",
-        logs.to_str().unwrap(),
-    ]);
+    let o = simulate_logged(&mech_dir, "reversal", &logs);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
@@ -129,14 +134,7 @@ fn identical_input_gives_byte_identical_mcap() {
     let mut files = Vec::new();
     for run in ["a", "b"] {
         let logs = dir.path().join(run);
-        let o = rbr(&[
-            "simulate",
-            mech_dir.to_str().unwrap(),
-            "--scenario",
-            "accel",
-            "--log-dir",
-            logs.to_str().unwrap(),
-        ]);
+        let o = simulate_logged(&mech_dir, "accel", &logs);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         files.push(std::fs::read(logs.join("chen-yao-3dof/accel-motor1.mcap")).unwrap());
     }
@@ -152,14 +150,7 @@ fn an_unwritable_log_directory_is_refused_before_simulating() {
     let blocker = dir.path().join("not-a-dir");
     std::fs::write(&blocker, b"").unwrap();
     let start = std::time::Instant::now();
-    let o = rbr(&[
-        "simulate",
-        mech_dir.to_str().unwrap(),
-        "--scenario",
-        "reversal",
-        "--log-dir",
-        blocker.to_str().unwrap(),
-    ]);
+    let o = simulate_logged(&mech_dir, "reversal", &blocker);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
