@@ -333,8 +333,17 @@ fn verdict<'a>(list: &'a [serde_json::Value], name: &str) -> &'a serde_json::Val
 
 #[test]
 fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
-    // The paper's model: every verdict present with its figure, every one holds, exit 0.
-    let o = rbr(&["verify", PAPER_URDF_MODEL, "--json"]);
+    // The paper's model: every verdict present with its figure, every one holds, exit 0;
+    // the logs of every scenario's runs are left behind.
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    let o = rbr(&[
+        "verify",
+        PAPER_URDF_MODEL,
+        "--json",
+        "--log-dir",
+        logs.to_str().unwrap(),
+    ]);
     let list = verdicts(&o);
     eprintln!("{}", stderr(&o));
     for name in [
@@ -356,6 +365,28 @@ fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
     assert_eq!(verdict(&list, "backlash-free")["figure"], 0.0);
     assert_eq!(o.status.code(), Some(0));
     assert!(stderr(&o).contains("dt "), "progress shows the time step");
+    let mut runs = vec!["reversal".to_string(), "conventional".to_string()];
+    for k in 1..=4 {
+        for s in ["failure", "accel", "structure"] {
+            runs.push(format!("{s}-motor{k}"));
+        }
+    }
+    let exts: &[&str] = if cfg!(feature = "rerun") {
+        &["mcap", "rrd", "png"]
+    } else {
+        &["mcap", "png"]
+    };
+    for run in &runs {
+        for ext in exts {
+            let f = logs.join(format!("chen-yao-3dof/{run}.{ext}"));
+            assert!(f.is_file(), "{} written", f.display());
+            assert!(
+                stderr(&o).contains(&f.display().to_string()),
+                "listed: {}",
+                f.display()
+            );
+        }
+    }
 }
 
 #[test]
@@ -370,6 +401,7 @@ fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
         "--scenario",
         "reversal",
         "--json",
+        "--no-log",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let list = verdicts(&o);
@@ -410,7 +442,13 @@ fn simulate_rejects_bad_mechanism_files_with_exit_2() {
     for (bad, expect) in [(missing, "nowhere"), (soft, "stiffness")] {
         let f = dir.path().join("bad.urdf");
         std::fs::write(&f, bad).unwrap();
-        let o = rbr(&["simulate", f.to_str().unwrap(), "--scenario", "accel"]);
+        let o = rbr(&[
+            "simulate",
+            f.to_str().unwrap(),
+            "--scenario",
+            "accel",
+            "--no-log",
+        ]);
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
         assert!(
             stderr(&o).contains(expect) && stderr(&o).contains("bad.urdf"),
@@ -423,6 +461,7 @@ fn simulate_rejects_bad_mechanism_files_with_exit_2() {
         dir.path().join("absent").to_str().unwrap(),
         "--scenario",
         "accel",
+        "--no-log",
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
