@@ -8,7 +8,8 @@
 //!   `plots/mesh_flank/<mesh>` (+1, 0, -1): scalars over time;
 //! - `verdicts`: the verdicts as a text document.
 //!
-//! Timeline `sim_time`: simulation time (s).
+//! Timeline `sim_time`: simulation time (s). The scalar series are sent as columns when
+//! the recording closes (also after a run that stopped early).
 
 use crate::mechanism::Mechanism;
 use crate::scenario::Sample;
@@ -29,6 +30,10 @@ pub struct Recording {
     gear_in_contact: Vec<Option<bool>>,
     /// Per gear: indices of its meshes.
     gear_meshes: Vec<Vec<usize>>,
+    /// Sample times (s) and every scalar series (entity path, values), sent as columns
+    /// when the recording closes.
+    times: Vec<f64>,
+    series: Vec<(String, Vec<f64>)>,
     mech: Mechanism,
 }
 
@@ -73,7 +78,23 @@ impl Recording {
                     .collect()
             })
             .collect();
+        let mut series = Vec::new();
+        let mut add =
+            |kind: &str, name: &str| series.push((format!("plots/{kind}/{name}"), Vec::new()));
+        for j in &mech.arm.joints {
+            add("joint_torque", &j.name);
+        }
+        for m in &t.motors {
+            add("motor_command", &m.name);
+            add("motor_applied", &m.name);
+        }
+        for m in &t.meshes {
+            add("mesh_force", &m.name);
+            add("mesh_flank", &m.name);
+        }
         let r = Recording {
+            times: Vec::new(),
+            series,
             rec,
             path: path.to_path_buf(),
             link_paths,
@@ -159,37 +180,31 @@ impl Recording {
                 );
             }
         }
-        for (j, x) in joint_torque.iter().enumerate() {
-            let name = &mech.arm.joints[j].name;
-            let _ = rec.log(
-                format!("plots/joint_torque/{name}"),
-                &rerun::Scalars::single(*x),
-            );
+        // In the order the series were created.
+        let values = joint_torque
+            .iter()
+            .copied()
+            .chain(
+                (0..mech.train.motors.len()).flat_map(|k| [s.motor_command[k], s.motor_applied[k]]),
+            )
+            .chain((0..mech.train.meshes.len()).flat_map(|i| [mesh_force[i], mesh_flank[i]]));
+        for ((_, series), x) in self.series.iter_mut().zip(values) {
+            series.push(x);
         }
-        for (k, m) in mech.train.motors.iter().enumerate() {
-            let _ = rec.log(
-                format!("plots/motor_command/{}", m.name),
-                &rerun::Scalars::single(s.motor_command[k]),
-            );
-            let _ = rec.log(
-                format!("plots/motor_applied/{}", m.name),
-                &rerun::Scalars::single(s.motor_applied[k]),
-            );
-        }
-        for (i, m) in mech.train.meshes.iter().enumerate() {
-            let _ = rec.log(
-                format!("plots/mesh_force/{}", m.name),
-                &rerun::Scalars::single(mesh_force[i]),
-            );
-            let _ = rec.log(
-                format!("plots/mesh_flank/{}", m.name),
-                &rerun::Scalars::single(mesh_flank[i]),
-            );
-        }
+        self.times.push(s.time);
     }
 
     /// Log the verdicts (text), flush, and move the file into place.
     pub fn finish(self, verdicts: &str) -> std::io::Result<PathBuf> {
+        for (path, values) in &self.series {
+            let time = rerun::TimeColumn::new_duration_secs("sim_time", self.times.iter().copied());
+            let columns = rerun::Scalars::new(values.iter().copied())
+                .columns_of_unit_batches()
+                .map_err(|e| std::io::Error::other(format!("{}: {e}", self.path.display())))?;
+            self.rec
+                .send_columns(path.as_str(), [time], columns)
+                .map_err(err(&self.path))?;
+        }
         let e = err(&self.path);
         self.rec
             .log_static(
