@@ -89,7 +89,7 @@ fn reversal_is_backlash_free_and_the_conventional_baseline_is_not() {
     for name in ["chen-yao-3dof", "planar-2dof"] {
         let mech = mechanism(name);
         let p = Prepared::new(&mech, &Conditions::default());
-        let t = verify::tracking(&p, false, true, &no_progress).unwrap();
+        let t = verify::tracking(&p, false, true, &no_progress, None).unwrap();
         let r = &t.reversal;
         eprintln!(
             "{name}: reversals {:?}, peak {:.3}, error {:.3e}; conventional losses {:?}, error {:.3e}",
@@ -125,10 +125,10 @@ fn probes_measure_the_structure_matrix_and_the_acceleration_map() {
     // within 1% of the designed A. Free joints: accelerations within 1% of M_tot^-1 A xi.
     let (_, design, mech) = mechanism_of("chen-yao-3dof");
     let p = Prepared::new(&mech, &Conditions::default());
-    let s = verify::structure(&p, &design.a()).unwrap();
+    let s = verify::structure(&p, &design.a(), None).unwrap();
     eprintln!("measured A {:?}, deviation {:.3e}", s.measured, s.deviation);
     assert!(s.deviation < 0.01, "{s:?}");
-    let a = verify::accel(&p).unwrap();
+    let a = verify::accel(&p, None).unwrap();
     eprintln!(
         "acceleration error {:.3e}, capacity {:.2} vs {:.2}",
         a.acceleration_error, a.capacity_measured, a.capacity_theory
