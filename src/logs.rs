@@ -364,7 +364,10 @@ impl RunLog {
         #[cfg(feature = "rerun")]
         let rrd = Some(self.rrd.finish(verdicts_text)?);
         #[cfg(not(feature = "rerun"))]
-        let rrd = None;
+        let rrd = {
+            let _ = verdicts_text;
+            None
+        };
         Ok(Written {
             mcap_bytes: std::fs::metadata(&mcap_path)?.len(),
             mcap: mcap_path,
