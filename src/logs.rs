@@ -479,39 +479,19 @@ impl LogBook {
         runs.sort_by(|a, b| a.0.cmp(&b.0));
         let mut errors = self.errors.into_inner().expect("errors");
         // Closing draws the plot and flushes the recording: on every core.
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let per = runs.len().div_ceil(threads.max(1)).max(1);
-        let mut groups: Vec<Vec<(String, RunLog)>> = Vec::new();
-        let mut runs = runs.into_iter();
-        loop {
-            let g: Vec<_> = runs.by_ref().take(per).collect();
-            if g.is_empty() {
-                break;
-            }
-            groups.push(g);
-        }
-        let results: Vec<Vec<(String, std::io::Result<Written>)>> = std::thread::scope(|s| {
-            let handles: Vec<_> = groups
-                .into_iter()
-                .map(|g| {
-                    s.spawn(move || {
-                        g.into_iter()
-                            .map(|(name, log)| {
-                                let title = format!("{} — {name}", log.mech.name);
-                                let w = log.finish(verdicts_json, verdicts_text, &title);
-                                (name, w)
-                            })
-                            .collect()
-                    })
+        let results = crate::parallel(
+            runs.into_iter()
+                .map(|(name, log)| {
+                    move || {
+                        let title = format!("{} — {name}", log.mech.name);
+                        let w = log.finish(verdicts_json, verdicts_text, &title);
+                        (name, w)
+                    }
                 })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("closing a log"))
-                .collect()
-        });
+                .collect(),
+        );
         let mut written = Vec::new();
-        for (name, w) in results.into_iter().flatten() {
+        for (name, w) in results {
             match w {
                 Ok(w) => written.push((name, w)),
                 Err(e) => errors.push(e.to_string()),

@@ -19,6 +19,7 @@ use crate::design::{Design, rows};
 use crate::geartrain;
 use crate::logs::LogBook;
 use crate::mechanism::Mechanism;
+use crate::parallel;
 use crate::scenario::{
     self, Allocation, Conditions, Divergence, Prepared, RunStats, Sinusoid, Tracker,
 };
@@ -98,30 +99,6 @@ fn logged<T>(
         Some(book) => book.run(name, mech, f),
         None => f(&mut |_| {}),
     }
-}
-
-/// Run jobs on every core (at most `available_parallelism` threads), results in job order.
-fn parallel<T: Send, F: FnOnce() -> T + Send>(jobs: Vec<F>) -> Vec<T> {
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(jobs.len().max(1));
-    let queue = std::sync::Mutex::new(jobs.into_iter().enumerate().collect::<Vec<_>>());
-    let results = std::sync::Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| {
-                loop {
-                    let job = queue.lock().expect("queue").pop();
-                    let Some((i, job)) = job else { break };
-                    let r = job();
-                    results.lock().expect("results").push((i, r));
-                }
-            });
-        }
-    });
-    let mut r = results.into_inner().expect("results");
-    r.sort_by_key(|(i, _)| *i);
-    r.into_iter().map(|(_, t)| t).collect()
 }
 
 /// What the tracking scenarios measured.
