@@ -20,7 +20,7 @@ use crate::mechanism::Mechanism;
 use crate::scenario::Sample;
 use crate::simulation;
 use cdr::Cdr;
-use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Unit, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -75,10 +75,50 @@ struct Channels {
     verdicts: u16,
 }
 
-/// Names of what is logged, from the mechanism.
+/// A moving frame of the mechanism, a primary joint or a free gear: the child link's pose
+/// in its parent link is `origin * rotation(axis, p[coordinate])`, p the generalized
+/// positions (rad).
+struct Frame {
+    parent: String,
+    child: String,
+    origin: Isometry3<f64>,
+    axis: Unit<Vector3<f64>>,
+    coordinate: usize,
+}
+
+impl Frame {
+    fn pose(&self, p: &nalgebra::DVector<f64>) -> Isometry3<f64> {
+        self.origin * UnitQuaternion::from_axis_angle(&self.axis, p[self.coordinate])
+    }
+}
+
+/// Every moving frame: the primary joints in chain order, then the free gears in train order.
+fn moving_frames(mech: &Mechanism) -> Vec<Frame> {
+    let links = &mech.arm.links;
+    let joints = mech.arm.joints.iter().enumerate().map(|(j, joint)| Frame {
+        parent: links[j].name.clone(),
+        child: links[j + 1].name.clone(),
+        origin: joint.origin.isometry(),
+        axis: joint.unit_axis(),
+        coordinate: j,
+    });
+    let gears = mech.train.gears.iter().enumerate().filter_map(|(g, gear)| {
+        simulation::gear_coordinate(mech, g).map(|c| Frame {
+            parent: links[gear.bearing].name.clone(),
+            child: gear.name.clone(),
+            origin: gear.origin.isometry(),
+            axis: Vector3::z_axis(),
+            coordinate: c,
+        })
+    });
+    joints.chain(gears).collect()
+}
+
+/// Names of what is logged, and the moving frames, from the mechanism.
 struct Names {
     joints: Vec<String>,
-    links: Vec<String>,
+    frames: Vec<Frame>,
+    /// `<gear>_joint` of every free gear, in the order of the gear frames.
     gear_joints: Vec<String>,
     motors: Vec<String>,
     meshes: Vec<String>,
@@ -173,20 +213,25 @@ impl RunLog {
             verdicts: add("std_msgs/msg/String", cdr::string_schema(), "/verdicts")?,
         };
         let t = &mech.train;
+        let frames = moving_frames(mech);
         let names = Names {
             joints: mech.arm.joints.iter().map(|j| j.name.clone()).collect(),
-            links: mech.arm.links.iter().map(|l| l.name.clone()).collect(),
-            gear_joints: t
-                .gears
+            gear_joints: frames[mech.arm.dof()..]
                 .iter()
-                .map(|g| format!("{}_joint", g.name))
+                .map(|f| format!("{}_joint", f.child))
                 .collect(),
+            frames,
             motors: t.motors.iter().map(|m| m.name.clone()).collect(),
             meshes: t.meshes.iter().map(|m| m.name.clone()).collect(),
         };
         let mut log = RunLog {
             #[cfg(feature = "rerun")]
-            rrd: rrd::Recording::create(&base.with_extension("rrd"), run, mech)?,
+            rrd: rrd::Recording::create(
+                &base.with_extension("rrd"),
+                run,
+                mech,
+                moving_frames(mech).iter().map(|f| f.child.as_str()),
+            )?,
             base,
             mech: mech.clone(),
             mcap: w,
@@ -204,14 +249,15 @@ impl RunLog {
         };
         let urdf = mech.to_urdf();
         log.write(description, 0.0, Cdr::new().string(&urdf).finish())?;
-        let fixed: Vec<(String, String, Isometry3<f64>)> = t
+        let links = &mech.arm.links;
+        let fixed: Vec<(&str, &str, Isometry3<f64>)> = t
             .gears
             .iter()
             .filter(|g| g.fixed)
             .map(|g| {
                 (
-                    log.names.links[g.bearing].clone(),
-                    g.name.clone(),
+                    links[g.bearing].name.as_str(),
+                    g.name.as_str(),
                     g.origin.isometry(),
                 )
             })
@@ -246,32 +292,16 @@ impl RunLog {
         let n = mech.arm.dof();
         let p = s.positions;
         let v = s.velocities;
-        // Moving frames: every primary joint, every free gear.
-        let mut frames = Vec::new();
-        for (j, joint) in mech.arm.joints.iter().enumerate() {
-            let rot = UnitQuaternion::from_axis_angle(&joint.unit_axis(), p[j]);
-            frames.push((
-                self.names.links[j].clone(),
-                self.names.links[j + 1].clone(),
-                joint.origin.isometry() * rot,
-            ));
-        }
-        let mut gear_pos = Vec::new();
-        let mut gear_vel = Vec::new();
-        let mut gear_names = Vec::new();
-        for (g, gear) in mech.train.gears.iter().enumerate() {
-            if let Some(c) = simulation::gear_coordinate(mech, g) {
-                let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), p[c]);
-                frames.push((
-                    self.names.links[gear.bearing].clone(),
-                    gear.name.clone(),
-                    gear.origin.isometry() * rot,
-                ));
-                gear_pos.push(p[c]);
-                gear_vel.push(v[c]);
-                gear_names.push(self.names.gear_joints[g].clone());
-            }
-        }
+        let frames = &self.names.frames;
+        let poses: Vec<Isometry3<f64>> = frames.iter().map(|f| f.pose(p)).collect();
+        let tf: Vec<(&str, &str, Isometry3<f64>)> = frames
+            .iter()
+            .zip(&poses)
+            .map(|(f, x)| (f.parent.as_str(), f.child.as_str(), *x))
+            .collect();
+        let gear_frames = &frames[n..];
+        let gear_pos: Vec<f64> = gear_frames.iter().map(|f| p[f.coordinate]).collect();
+        let gear_vel: Vec<f64> = gear_frames.iter().map(|f| v[f.coordinate]).collect();
         let joint_state = |names: &[String], pos: &[f64], vel: &[f64], eff: &[f64]| {
             Cdr::new()
                 .header(t, "")
@@ -291,14 +321,14 @@ impl RunLog {
         let flank: Vec<f64> = s.meshes.iter().map(|m| flank_value(m.flank)).collect();
         let c = &self.channels;
         let msgs = [
-            (c.tf, tf_message(t, &frames)),
+            (c.tf, tf_message(t, &tf)),
             (
                 c.joint_states,
                 joint_state(&self.names.joints, &q, &qd, &tau),
             ),
             (
                 c.joint_states,
-                joint_state(&gear_names, &gear_pos, &gear_vel, &[]),
+                joint_state(&self.names.gear_joints, &gear_pos, &gear_vel, &[]),
             ),
             (
                 c.joint_command,
@@ -325,7 +355,7 @@ impl RunLog {
             self.write(ch, t, data)?;
         }
         #[cfg(feature = "rerun")]
-        self.rrd.record(s, &frames, &tau, &force, &flank);
+        self.rrd.record(s, &poses, &tau, &force, &flank);
         let sr = &mut self.series;
         sr.time.push(t);
         for (j, x) in tau.iter().enumerate() {
@@ -388,7 +418,7 @@ pub fn flank_value(f: Flank) -> f64 {
 }
 
 /// A tf2_msgs/TFMessage of (parent, child, pose of child in parent) at time t.
-fn tf_message(t: f64, frames: &[(String, String, Isometry3<f64>)]) -> Vec<u8> {
+fn tf_message(t: f64, frames: &[(&str, &str, Isometry3<f64>)]) -> Vec<u8> {
     let mut c = Cdr::new();
     c.u32(frames.len() as u32);
     for (parent, child, x) in frames {

@@ -4,6 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod common;
+
 const RBR: &str = env!("CARGO_BIN_EXE_rbr");
 const PAPER_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/chen-yao-3dof-mp.toml");
 
@@ -392,9 +394,7 @@ fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
 #[test]
 fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("paper");
-    let o = rbr(&["design", PAPER_URDF_MODEL, "-o", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let out = common::paper_mechanism(dir.path());
     let o = rbr(&[
         "simulate",
         out.to_str().unwrap(),

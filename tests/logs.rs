@@ -15,20 +15,6 @@ fn rbr(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
-/// The paper's mechanism written by `rbr design -o` into `dir/paper`.
-fn paper_mechanism(dir: &Path) -> PathBuf {
-    let out = dir.join("paper");
-    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/chen-yao-3dof.toml");
-    let o = rbr(&[
-        "design",
-        model.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    out
-}
-
 /// `rbr simulate MECH --scenario SCENARIO --log-dir LOGS`.
 fn simulate_logged(mech: &Path, scenario: &str, logs: &Path) -> std::process::Output {
     rbr(&[
@@ -64,7 +50,7 @@ fn reversal_logs_decode_semantically_with_the_real_tools() {
     // its backlash band (RBR); rerun converts the MCAP into Transform3D and Scalars, and
     // rbr's own .rrd verifies and draws every gear.
     let dir = tempfile::tempdir().unwrap();
-    let mech_dir = paper_mechanism(dir.path());
+    let mech_dir = common::paper_mechanism(dir.path());
     let logs = dir.path().join("logs");
     let o = simulate_logged(&mech_dir, "reversal", &logs);
     let stdout = String::from_utf8_lossy(&o.stdout);
@@ -130,7 +116,7 @@ fn reversal_logs_decode_semantically_with_the_real_tools() {
 #[test]
 fn identical_input_gives_byte_identical_mcap() {
     let dir = tempfile::tempdir().unwrap();
-    let mech_dir = paper_mechanism(dir.path());
+    let mech_dir = common::paper_mechanism(dir.path());
     let mut files = Vec::new();
     for run in ["a", "b"] {
         let logs = dir.path().join(run);
@@ -145,7 +131,7 @@ fn identical_input_gives_byte_identical_mcap() {
 #[test]
 fn an_unwritable_log_directory_is_refused_before_simulating() {
     let dir = tempfile::tempdir().unwrap();
-    let mech_dir = paper_mechanism(dir.path());
+    let mech_dir = common::paper_mechanism(dir.path());
     // A regular file where the log directory should be.
     let blocker = dir.path().join("not-a-dir");
     std::fs::write(&blocker, b"").unwrap();
@@ -219,7 +205,7 @@ fn a_diverging_run_leaves_complete_readable_logs() {
 #[test]
 fn ctrl_c_stops_the_run_and_leaves_complete_logs() {
     let dir = tempfile::tempdir().unwrap();
-    let mech_dir = paper_mechanism(dir.path());
+    let mech_dir = common::paper_mechanism(dir.path());
     let logs = dir.path().join("logs");
     let child = Command::new(env!("CARGO_BIN_EXE_rbr"))
         .args([

@@ -24,8 +24,8 @@ pub struct Recording {
     /// Entity path of every link (base first) and of every gear.
     link_paths: Vec<String>,
     gear_paths: Vec<String>,
-    /// Child-frame name -> entity path, for the transforms.
-    frame_paths: std::collections::HashMap<String, String>,
+    /// Entity path of every moving frame, in the order of the poses `record` receives.
+    moving_paths: Vec<String>,
     /// Per gear: whether it was last drawn in contact.
     gear_in_contact: Vec<Option<bool>>,
     /// Per gear: indices of its meshes.
@@ -42,8 +42,14 @@ fn err(path: &Path) -> impl FnOnce(rerun::RecordingStreamError) -> std::io::Erro
 }
 
 impl Recording {
-    /// Start a recording saved to `path` (written as `<path>.partial` until finished).
-    pub fn create(path: &Path, run: &str, mech: &Mechanism) -> std::io::Result<Recording> {
+    /// Start a recording saved to `path` (written as `<path>.partial` until finished); the
+    /// poses `record` receives are those of the links or gears `moving` names, in order.
+    pub fn create<'a>(
+        path: &Path,
+        run: &str,
+        mech: &Mechanism,
+        moving: impl Iterator<Item = &'a str>,
+    ) -> std::io::Result<Recording> {
         let partial = super::partial(path);
         let rec = RecordingStreamBuilder::new("rbr")
             .recording_name(format!("{}/{run}", mech.name))
@@ -68,6 +74,7 @@ impl Recording {
         for (g, p) in t.gears.iter().zip(&gear_paths) {
             frame_paths.insert(g.name.clone(), p.clone());
         }
+        let moving_paths = moving.map(|c| frame_paths[c].clone()).collect();
         let gear_meshes = (0..t.gears.len())
             .map(|g| {
                 t.meshes
@@ -99,7 +106,7 @@ impl Recording {
             path: path.to_path_buf(),
             link_paths,
             gear_paths,
-            frame_paths,
+            moving_paths,
             gear_in_contact: vec![None; t.gears.len()],
             gear_meshes,
             mech: mech.clone(),
@@ -139,12 +146,12 @@ impl Recording {
         Ok(())
     }
 
-    /// Log one recorded instant: moving frames (parent, child, pose), joint torques (N m),
+    /// Log one recorded instant: the moving frames' poses, joint torques (N m),
     /// mesh forces (N) and flanks.
     pub fn record(
         &mut self,
         s: &Sample,
-        frames: &[(String, String, Isometry3<f64>)],
+        poses: &[Isometry3<f64>],
         joint_torque: &[f64],
         mesh_force: &[f64],
         mesh_flank: &[f64],
@@ -153,10 +160,8 @@ impl Recording {
         // written first, reports such errors.
         let rec = &self.rec;
         rec.set_duration_secs("sim_time", s.time);
-        for (_, child, x) in frames {
-            if let Some(p) = self.frame_paths.get(child) {
-                let _ = rec.log(p.as_str(), &transform(x));
-            }
+        for (path, x) in self.moving_paths.iter().zip(poses) {
+            let _ = rec.log(path.as_str(), &transform(x));
         }
         let mech = &self.mech;
         for (g, gear) in mech.train.gears.iter().enumerate() {

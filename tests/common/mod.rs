@@ -30,3 +30,20 @@ pub fn mechanism_of(name: &str) -> (Model, Design, Mechanism) {
 pub fn mechanism(name: &str) -> Mechanism {
     mechanism_of(name).2
 }
+
+/// The paper's mechanism written by `rbr design -o` into `dir/paper` (the directory).
+pub fn paper_mechanism(dir: &Path) -> std::path::PathBuf {
+    let out = dir.join("paper");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/chen-yao-3dof.toml");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_rbr"))
+        .args([
+            "design",
+            model.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
