@@ -9,10 +9,10 @@ use std::path::Path;
 
 fn enumeration(c: &mut Criterion) {
     c.bench_function("enumerate structures n=5 (baseline)", |b| {
-        b.iter(|| black_box(rbr::structures::enumerate(5)).len())
+        b.iter(|| black_box(rbr::design::structures::enumerate(5)).len())
     });
     c.bench_function("enumerate structures n=6", |b| {
-        b.iter(|| black_box(rbr::structures::enumerate(6)).len())
+        b.iter(|| black_box(rbr::design::structures::enumerate(6)).len())
     });
 }
 
@@ -22,10 +22,11 @@ fn design(c: &mut Criterion) {
         "/models/chen-yao-3dof.toml"
     )))
     .expect("shipped model");
-    let pattern = model
+    let label = model
         .structure
         .clone()
         .expect("the paper's model names its structure");
+    let pattern = rbr::design::structures::by_label(3, &label).expect("a 3-dof label");
     let im = InertiaMatch::new(&pattern, &model.m_p);
     let start = nalgebra::DVector::from_element(im.unknowns(), 0.5);
     c.bench_function("inertia match, one solve (baseline)", |b| {
@@ -45,7 +46,7 @@ fn design_layout_emit(c: &mut Criterion) {
     c.bench_function("design + gear train + URDF, chen-yao-3dof", |b| {
         b.iter(|| {
             let d = rbr::design::design(&model).expect("design");
-            let m = rbr::mechanism::Mechanism::from_design(&model, &d).expect("layout");
+            let m = rbr::train::mechanism::Mechanism::from_design(&model, &d).expect("layout");
             black_box(m.to_urdf()).len()
         })
     });
@@ -58,14 +59,14 @@ fn simulation(c: &mut Criterion) {
     )))
     .expect("shipped model");
     let d = rbr::design::design(&model).expect("design");
-    let mech = rbr::mechanism::Mechanism::from_design(&model, &d).expect("layout");
+    let mech = rbr::train::mechanism::Mechanism::from_design(&model, &d).expect("layout");
     let g = nalgebra::Vector3::new(0.0, 0.0, -9.81);
     let dt = 1e-6;
     let steps = 1000;
     c.bench_function(
         "rapier step x1000, chen-yao-3dof bodies, no meshes (baseline)",
         |b| {
-            let mut world = rbr::simulation::World::new(&mech, &mech.posture, g, dt, 1);
+            let mut world = rbr::sim::world::World::new(&mech, &mech.posture, g, dt, 1);
             b.iter(|| {
                 for _ in 0..steps {
                     world.step();
@@ -74,9 +75,9 @@ fn simulation(c: &mut Criterion) {
         },
     );
     c.bench_function("step x1000 with meshes, chen-yao-3dof", |b| {
-        let mut world = rbr::simulation::World::new(&mech, &mech.posture, g, dt, 1);
+        let mut world = rbr::sim::world::World::new(&mech, &mech.posture, g, dt, 1);
         let p0 = world.positions();
-        let drive = rbr::simulation::DriveTrain::new(&mech, &p0).expect("drive");
+        let drive = rbr::sim::drive_train::DriveTrain::new(&mech, &p0).expect("drive");
         b.iter(|| {
             for _ in 0..steps {
                 let (p, v) = (world.positions(), world.velocities());
@@ -89,14 +90,14 @@ fn simulation(c: &mut Criterion) {
     });
     // Wall time per simulated second: a 10 ms slice of the reversal scenario (controller,
     // meshes, motors) at the prepared time step, to set against the bare steps above.
-    let prepared = rbr::scenario::Prepared::new(&mech, &rbr::scenario::Conditions::default());
+    let prepared = rbr::sim::Prepared::new(&mech, &rbr::sim::Conditions::default());
     let (traj, _) = rbr::verify::reversal_trajectory(&prepared);
     c.bench_function("reversal, 10 ms simulated, chen-yao-3dof", |b| {
         b.iter(|| {
-            rbr::scenario::track(
+            rbr::sim::track(
                 &prepared,
                 traj.clone(),
-                rbr::scenario::Allocation::Redundant,
+                rbr::sim::Allocation::Redundant,
                 0.01,
             )
             .expect("stable")
@@ -114,11 +115,8 @@ fn simulation(c: &mut Criterion) {
                 rbr::logs::DEFAULT_EVERY,
             )
             .expect("writable");
-            let mut tracker = rbr::scenario::Tracker::new(
-                &prepared,
-                traj.clone(),
-                rbr::scenario::Allocation::Redundant,
-            );
+            let mut tracker =
+                rbr::sim::Tracker::new(&prepared, traj.clone(), rbr::sim::Allocation::Redundant);
             tracker
                 .run(0.01, &mut |s| log.record(s).expect("written"))
                 .expect("stable");

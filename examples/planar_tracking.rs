@@ -2,8 +2,8 @@
 //! what every mesh saw (contact losses, force reversals, smallest force).
 //! `cargo run --release --example planar_tracking [MODEL] [AMPLITUDE] [DURATION]`
 
-use rbr::mechanism::Mechanism;
-use rbr::scenario::{self, Allocation, Conditions, Prepared, Sinusoid};
+use rbr::sim::{self, Allocation, Conditions, Prepared, Sinusoid};
+use rbr::train::mechanism::Mechanism;
 use std::path::Path;
 
 fn main() {
@@ -30,8 +30,7 @@ fn main() {
         ramp: 0.05,
     };
     let t0 = std::time::Instant::now();
-    let run =
-        scenario::track(&prepared, traj, Allocation::Redundant, duration).expect("a stable run");
+    let run = sim::track(&prepared, traj, Allocation::Redundant, duration).expect("a stable run");
     println!("wall {:?}", t0.elapsed());
     println!(
         "largest tracking error {:.3e} rad (rms {:.3e}), peak motor command {:.3} of its limit",

@@ -2,29 +2,49 @@
 //! (Chen & Yao, 2000), from structure matrices to gear ratios, gear trains and their
 //! verification in simulation.
 //!
-//! Pipeline stages, one module each: [`structures`] (admissible structure-matrix
-//! patterns), [`model`] (model files), [`design`] (signs and gear ratios), [`geartrain`]
-//! and [`teeth`] (the gear train laid out on the arm), [`matching`] (the
-//! gear-aware inertia match), [`mechanism`] (the URDF with its
-//! gear-mesh elements), [`simulation`] and [`drive`] (the mechanism in rapier, meshes with
-//! backlash, motors), [`scenario`] (prepared drive, tracking runs, probes), [`verify`]
-//! (named scenarios and verdicts), [`report`] (text and JSON output).
+//! # Pipeline
+//!
+//! Each stage is one module; it reads the artifact of the stage before it (and the
+//! settings in [`spec`]) and never a later stage.
+//!
+//! ```text
+//!  stage        input                         output artifact            module
+//!  ─────────────────────────────────────────────────────────────────────────────────
+//!  arm          URDF                          PrimaryArm, M_p(q) (CRBA)  arm/
+//!  model        model file (TOML) + arm       Model                      model/
+//!  design       Model                         Design                     design/
+//!                 step 1 structure   admissible patterns, ranking     design/structures.rs
+//!                 step 2 inner signs  Table 5                          design/signs.rs
+//!                 step 3 outer signs  Table 6                          design/signs.rs
+//!                 step 4 gear ratios  M_p = A W A^T, solution family   design/family.rs
+//!                 step 5 free choice  share ratios, log-centre         design/mod.rs
+//!  train        Model + Design                Mechanism                  train/
+//!                 step 6 gear train   teeth, layout on the arm         train/teeth.rs, layout.rs
+//!                 graph analysis      structure matrix, M_tot          train/graph.rs, inertia.rs
+//!                 gear-aware match    one scale on the first stages    train/matching.rs
+//!                 mechanism file      URDF + rbr: elements, out/in     train/mechanism/
+//!  sim          Mechanism                     RunStats, Probe            sim/
+//!                 force elements      meshes with backlash, motors     sim/drive.rs, drive_train.rs
+//!                 rapier world        one multibody, every gear        sim/world.rs
+//!                 runs                conditions, controller, tracker  sim/prepare.rs, controller.rs,
+//!                                     probes                           tracking.rs, probe.rs
+//!  logs         runs' samples                 MCAP, .rrd, PNG            logs/
+//!  verify       Model + Design, or Mechanism  Verification (verdicts)    verify/
+//!  cli          every artifact                reports, output folders    cli/, main.rs
+//! ```
+//!
+//! Shared by every stage: [`error`] (input errors naming file, field and fix), [`spec`]
+//! (what a model file carries for later stages) and [`parallel`] (jobs on every core).
 
 pub mod arm;
+pub mod cli;
 pub mod design;
-pub mod drive;
 pub mod error;
-pub mod geartrain;
 pub mod logs;
-pub mod matching;
-pub mod mechanism;
 pub mod model;
-pub mod output;
-pub mod report;
-pub mod scenario;
-pub mod simulation;
-pub mod structures;
-pub mod teeth;
+pub mod sim;
+pub mod spec;
+pub mod train;
 pub mod verify;
 
 /// Run jobs on every core (at most `available_parallelism` threads), results in job order.

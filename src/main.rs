@@ -1,9 +1,10 @@
 //! The `rbr` command line: a thin layer over the library's pipeline stages.
 
 use clap::{Parser, Subcommand};
+use rbr::cli::report;
+use rbr::design::structures::{self, MAX_DOF, ZeroElements};
 use rbr::error::InputError;
-use rbr::structures::{self, MAX_DOF, ZeroElements};
-use rbr::{design, model, report};
+use rbr::{design, model};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -165,7 +166,7 @@ impl From<InputError> for Failure {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Ctrl-C stops the runs at their next step; their logs are then closed and kept.
-    let _ = ctrlc::set_handler(rbr::scenario::interrupt);
+    let _ = ctrlc::set_handler(rbr::sim::interrupt);
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Input(e)) => {
@@ -276,7 +277,7 @@ fn run(command: Command) -> Result<(), Failure> {
             } else {
                 mechanism
             };
-            let mech = rbr::mechanism::load(&file)?;
+            let mech = rbr::train::mechanism::load(&file)?;
             let book = logs.book(&mech.name)?;
             let v = rbr::verify::simulate(&mech, scenario, &progress(), book.as_ref())
                 .map_err(|d| d.to_string());
@@ -300,7 +301,7 @@ fn run(command: Command) -> Result<(), Failure> {
                     .fix("use --admissible with --zero for larger n")
                     .into());
                 }
-                print!("{}", report::admissibility_table(n));
+                print!("{}", rbr::cli::tables::admissibility_table(n));
                 return Ok(());
             }
             let zeros = parse_zeros(n, &zero)?;
@@ -335,7 +336,7 @@ fn run(command: Command) -> Result<(), Failure> {
             let m = model::load(&path)?;
             let d = design::design(&m)?;
             let written = match &output {
-                Some(dir) => Some(rbr::output::write_design(dir, &m, &d)?),
+                Some(dir) => Some(rbr::cli::output::write_design(dir, &m, &d)?),
                 None => None,
             };
             if json {

@@ -116,7 +116,7 @@ fn articulated_arm_has_a_different_zero_pattern_and_gets_its_own_structure() {
     assert!(m.m_p[(1, 2)].abs() > 1e-3);
     let d = rbr::design::design(&m).unwrap();
     assert_ne!(d.label, "g^2s^2-7");
-    let p = rbr::structures::by_label(3, &d.label).unwrap();
+    let p = rbr::design::structures::by_label(3, &d.label).unwrap();
     assert_ne!(p.coupling_count(0, 1), 1, "Axiom 2 for the zero M_p(1,2)");
     assert!(d.residual < 1e-9 && d.backlash_free);
 }

@@ -4,9 +4,9 @@
 use nalgebra::{DMatrix, DVector};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rbr::design::structures;
 use rbr::design::{self, Design};
 use rbr::model::{self, Model};
-use rbr::structures;
 use std::path::Path;
 
 const PAPER_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/chen-yao-3dof-mp.toml");
@@ -360,7 +360,7 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
             });
             let wm = DMatrix::from_diagonal(&DVector::from_column_slice(&w));
             let mp = &a * &wm * a.transpose();
-            let zeros = model::zero_elements(&mp);
+            let zeros = design::zero_elements(&mp);
             if structures::admissibility(&p, &zeros).is_err() {
                 continue;
             }
@@ -375,7 +375,7 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
                 input_inertia: w.clone(),
                 direction: direction.clone(),
                 arm: None,
-                structure: Some(p.clone()),
+                structure: Some(p.label.clone()),
                 free: vec![],
                 gear_match: true,
                 gears: Default::default(),

@@ -4,7 +4,7 @@
 use nalgebra::DVector;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rbr::drive::{self, Flank, MeshElement, MotorElement};
+use rbr::sim::drive::{self, Flank, MeshElement, MotorElement};
 use std::path::Path;
 
 fn mesh() -> MeshElement {

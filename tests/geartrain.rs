@@ -3,9 +3,9 @@
 //! and the mechanism URDF (round trip, standard parsers, bad input).
 
 use nalgebra::{DMatrix, DVector, Vector3};
-use rbr::geartrain::{self, GearRole, WheelKind};
-use rbr::mechanism::{self, Mechanism};
-use rbr::teeth::{self, ToothLimits};
+use rbr::train::mechanism::{self, Mechanism};
+use rbr::train::teeth::{self, ToothLimits};
+use rbr::train::{self, GearRole, WheelKind};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -55,8 +55,8 @@ fn gear_train_realizes_the_designed_structure_matrix() {
     for name in MODELS {
         let (m, d, mech) = mechanism_of(name);
         let (arm, q) = (&mech.arm, &mech.posture);
-        let graph = geartrain::structure_matrix(arm, q, &mech.train).unwrap();
-        let teeth_a = geartrain::realized_structure_matrix(arm.dof(), &mech.train);
+        let graph = train::structure_matrix(arm, q, &mech.train).unwrap();
+        let teeth_a = train::realized_structure_matrix(arm.dof(), &mech.train);
         assert!(
             (&graph - &teeth_a).amax() < 1e-12 * teeth_a.amax(),
             "{name}: graph analysis = product of tooth ratios"
@@ -214,7 +214,7 @@ fn paper_structure_has_the_topology_of_eq3() {
     assert_eq!(transfer_joints(4), vec![("line4_j2".to_string(), 2, true)]);
     // Same products of ratios per element as Eq. (3): A(j,k) is the product of the
     // stage ratios from motor k to joint j.
-    let a = geartrain::realized_structure_matrix(3, t);
+    let a = train::realized_structure_matrix(3, t);
     let line_product = |line: usize, upto: &str| -> f64 {
         let mut v = 1.0;
         for m in t.meshes.iter().filter(|m| m.line == line) {
@@ -246,8 +246,8 @@ fn rotor_spin_alone_reflects_a_w_a_transposed() {
             [0.0; 3]
         };
     }
-    let sec = geartrain::secondary_inertia(&mech.arm, &mech.posture, &mech.train).unwrap();
-    let a = geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let sec = train::secondary_inertia(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let a = train::structure_matrix(&mech.arm, &mech.posture, &mech.train).unwrap();
     let w = DMatrix::from_diagonal(&DVector::from_column_slice(&m.input_inertia));
     let expect = &a * w * a.transpose();
     assert!(
@@ -264,7 +264,7 @@ fn secondary_inertia_equals_kinetic_energy_by_finite_differences() {
     // world pose differentiated numerically along a joint-space path.
     let (_, _, mech) = mechanism_of("articulated-3dof");
     let (arm, q0) = (&mech.arm, &mech.posture);
-    let rates = geartrain::gear_rates(arm, q0, &mech.train).unwrap();
+    let rates = train::gear_rates(arm, q0, &mech.train).unwrap();
     let qdot = [0.7, -0.4, 1.1];
     let h = 1e-6;
     let pose_at = |s: f64, g: usize| {
@@ -286,7 +286,7 @@ fn secondary_inertia_equals_kinetic_energy_by_finite_differences() {
         energy +=
             0.5 * gear.mass * v.norm_squared() + 0.5 * (w_world.transpose() * i_world * w_world)[0];
     }
-    let m = geartrain::secondary_inertia(arm, q0, &mech.train).unwrap();
+    let m = train::secondary_inertia(arm, q0, &mech.train).unwrap();
     let qd = DVector::from_column_slice(&qdot);
     let e_m = 0.5 * (qd.transpose() * m * &qd)[0];
     assert!((energy - e_m).abs() < 1e-6 * e_m, "{energy} vs {e_m}");
@@ -397,7 +397,7 @@ fn design_output_directory_is_complete_and_deterministic() {
         assert_eq!(x, y, "{f} is deterministic");
     }
     let mech = mechanism::load(&a.join("mechanism.urdf")).unwrap();
-    let graph = geartrain::structure_matrix(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let graph = train::structure_matrix(&mech.arm, &mech.posture, &mech.train).unwrap();
     let read = |f: &str| -> serde_json::Value {
         serde_json::from_slice(&std::fs::read(a.join(f)).unwrap()).unwrap()
     };
@@ -548,7 +548,7 @@ fn layout_rejects_skew_axes() {
     let (m, d, _) = mechanism_of("articulated-3dof");
     let (mut arm, q) = m.arm.clone().unwrap();
     arm.joints[1].origin.xyz[0] = 0.05;
-    let e = geartrain::layout(&d, &arm, &q, &m.gears, &m.ratings).unwrap_err();
+    let e = train::layout(&d, &arm, &q, &m.gears, &m.ratings).unwrap_err();
     assert!(
         e.message.contains("joints 1 and 2")
             && e.message.contains("neither parallel nor intersecting"),
@@ -565,12 +565,12 @@ fn velocity_torques_conserve_the_rigid_models_kinetic_energy() {
     let mech = common::mechanism("chen-yao-3dof");
     let (arm, train) = (&mech.arm, &mech.train);
     let accel = |q: &DVector<f64>, v: &DVector<f64>| -> DVector<f64> {
-        let m = geartrain::total_inertia(arm, q.as_slice(), train).unwrap();
-        let c = geartrain::velocity_torques(arm, q.as_slice(), v.as_slice(), train).unwrap();
+        let m = train::total_inertia(arm, q.as_slice(), train).unwrap();
+        let c = train::velocity_torques(arm, q.as_slice(), v.as_slice(), train).unwrap();
         m.lu().solve(&(-c)).unwrap()
     };
     let energy = |q: &DVector<f64>, v: &DVector<f64>| {
-        0.5 * v.dot(&(geartrain::total_inertia(arm, q.as_slice(), train).unwrap() * v))
+        0.5 * v.dot(&(train::total_inertia(arm, q.as_slice(), train).unwrap() * v))
     };
     let mut q = DVector::from_column_slice(&mech.posture);
     let mut v = DVector::from_column_slice(&[3.0, -4.0, 5.0]);
@@ -601,7 +601,7 @@ fn velocity_torques_conserve_the_rigid_models_kinetic_energy() {
             DVector::from_column_slice(&mech.posture),
             DVector::from_column_slice(&[3.0, -4.0, 5.0]),
         );
-        let m0 = geartrain::total_inertia(arm, q0.as_slice(), train).unwrap();
+        let m0 = train::total_inertia(arm, q0.as_slice(), train).unwrap();
         let q1 = &q0 + &v0 * 0.2;
         (energy(&q1, &v0) - 0.5 * v0.dot(&(m0 * &v0))).abs() / e0
     };

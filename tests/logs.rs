@@ -2,7 +2,7 @@
 //! ROS 2 support and the rerun command line, installed by .ci/run).
 
 use rbr::logs::{LogBook, LogConfig};
-use rbr::scenario::{self, Allocation, Conditions, Prepared, Sinusoid};
+use rbr::sim::{self, Allocation, Conditions, Prepared, Sinusoid};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -84,7 +84,7 @@ fn reversal_logs_decode_semantically_with_the_real_tools() {
     let Some((python, rerun)) = tools() else {
         return;
     };
-    let mech = rbr::mechanism::load(&mech_dir.join("mechanism.urdf")).unwrap();
+    let mech = rbr::train::mechanism::load(&mech_dir.join("mechanism.urdf")).unwrap();
     let t = &mech.train;
     let expect = serde_json::json!({
         "mcap": run_dir.join("reversal.mcap"),
@@ -175,7 +175,7 @@ fn a_diverging_run_leaves_complete_readable_logs() {
     .unwrap();
     let err = book
         .run("reversal", &mech, |observer| {
-            let mut tracker = scenario::Tracker::new(&p, traj, Allocation::Redundant);
+            let mut tracker = sim::Tracker::new(&p, traj, Allocation::Redundant);
             tracker.run(0.05, observer)
         })
         .unwrap_err();

@@ -2,7 +2,7 @@
 //! every mesh on its flank while every joint torque reverses; the conventional baseline
 //! (one line removed, two-way motors) loses contact; probes measure A and M_tot^-1 A.
 
-use rbr::scenario::{self, Allocation, Conditions, Prepared, Sinusoid};
+use rbr::sim::{self, Allocation, Conditions, Prepared, Sinusoid};
 use rbr::verify;
 mod common;
 use common::{mechanism, mechanism_of};
@@ -16,7 +16,7 @@ fn holding_the_design_posture_under_gravity_keeps_every_mesh_loaded() {
     // mesh leaves its flank.
     let mech = mechanism("planar-2dof");
     let p = Prepared::new(&mech, &Conditions::default());
-    let run = scenario::track(&p, Sinusoid::hold(2), Allocation::Redundant, 0.1).unwrap();
+    let run = sim::track(&p, Sinusoid::hold(2), Allocation::Redundant, 0.1).unwrap();
     assert!(run.max_error < 1e-9, "{run:?}");
     assert!(
         run.contact_losses.iter().all(|&c| c == 0) && run.force_reversals.iter().all(|&c| c == 0),
@@ -40,7 +40,7 @@ fn a_diverging_run_stops_naming_the_time_and_the_quantity() {
         frequency: vec![5.0, 6.0],
         ramp: 0.01,
     };
-    let err = scenario::track(&p, traj, Allocation::Redundant, 0.05).unwrap_err();
+    let err = sim::track(&p, traj, Allocation::Redundant, 0.05).unwrap_err();
     let text = err.to_string();
     eprintln!("{text}");
     assert!(

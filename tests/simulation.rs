@@ -6,7 +6,7 @@
 use nalgebra::{DVector, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rbr::simulation::World;
+use rbr::sim::world::World;
 mod common;
 use common::mechanism;
 
@@ -41,7 +41,7 @@ fn rapier_multibody_accelerates_as_the_mechanism_mass_matrix_says() {
         }
         world.step();
         let v = world.velocities();
-        let expect = rbr::simulation::full_mass_matrix(&mech, &q)
+        let expect = rbr::sim::world::full_mass_matrix(&mech, &q)
             .lu()
             .solve(&tau)
             .unwrap()
@@ -80,14 +80,14 @@ fn meshes_conserve_energy_without_damping() {
     let dt = 2e-6;
     let mut world = World::new(&mech, &mech.posture, Vector3::zeros(), dt, 1);
     let p0 = world.positions();
-    let drive = rbr::simulation::DriveTrain::new(&mech, &p0).unwrap();
+    let drive = rbr::sim::drive_train::DriveTrain::new(&mech, &p0).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let v0 = DVector::from_iterator(p0.len(), (0..p0.len()).map(|_| rng.random_range(-0.5..0.5)));
     world.set_velocities(&v0);
     let energy = |world: &World| {
         let (p, v) = (world.positions(), world.velocities());
         let theta: Vec<f64> = p.iter().take(mech.arm.dof()).copied().collect();
-        let m = rbr::simulation::full_mass_matrix(&mech, &theta);
+        let m = rbr::sim::world::full_mass_matrix(&mech, &theta);
         0.5 * (v.transpose() * m * &v)[0] + drive.energy(&p)
     };
     let e0 = energy(&world);
@@ -124,25 +124,27 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
         let n = mech.arm.dof();
         let q = mech.posture.clone();
         let g = Vector3::new(0.0, 0.0, -9.81);
-        let drive =
-            rbr::simulation::DriveTrain::new(&mech, &rbr::simulation::design_positions(&mech))
-                .unwrap();
+        let drive = rbr::sim::drive_train::DriveTrain::new(
+            &mech,
+            &rbr::sim::world::design_positions(&mech),
+        )
+        .unwrap();
         // 20 steps per period of the stiffest mode of the drive.
         let omega = *drive.natural_frequencies(&mech, &q).last().unwrap();
         let dt = 2.0 * std::f64::consts::PI / omega / 20.0;
-        let a = rbr::geartrain::structure_matrix(&mech.arm, &q, &mech.train).unwrap();
+        let a = rbr::train::structure_matrix(&mech.arm, &q, &mech.train).unwrap();
         let pinv = a.clone().pseudo_inverse(1e-12).unwrap();
         let direction: Vec<i8> = mech.train.motors.iter().map(|m| m.direction).collect();
         let dir: Vec<f64> = direction.iter().map(|&d| f64::from(d)).collect();
         let xi0 = rbr::design::null_vector(&a, &direction);
         // Holding torques for gravity with the smallest preload of 0.05 N m on every motor.
-        let holding = rbr::drive::distribute(
+        let holding = rbr::sim::drive::distribute(
             &pinv,
             &xi0,
             &dir,
             &vec![0.05; n + 1],
             &vec![1.0; n + 1],
-            &(-rbr::simulation::gravity_torques(&mech, &q, &g)),
+            &(-rbr::sim::world::gravity_torques(&mech, &q, &g)),
         );
         let (xi_base, lambda) = (holding.xi, holding.lambda);
         let xi_probe = DVector::from_iterator(
@@ -155,7 +157,7 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
             "every motor pushes its own way: {xi}"
         );
         let m_tot = mech.arm.mass_matrix(&q)
-            + rbr::geartrain::secondary_inertia(&mech.arm, &q, &mech.train).unwrap();
+            + rbr::train::secondary_inertia(&mech.arm, &q, &mech.train).unwrap();
         let theory = m_tot.lu().solve(&(&a * &xi_probe)).unwrap();
         // Two runs, with and without the probe, from the same preloaded start: the difference
         // of the joint angles is the probe's response (preload transient and gravity cancel);
@@ -167,8 +169,8 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
             let x = (t / 0.01).min(1.0);
             x * x * (3.0 - 2.0 * x)
         };
-        let start_forces = rbr::simulation::static_mesh_forces(&mech, xi_base.as_slice());
-        let start = rbr::simulation::preload_displacement(&mech, &start_forces);
+        let start_forces = rbr::sim::drive_train::static_mesh_forces(&mech, xi_base.as_slice());
+        let start = rbr::sim::drive_train::preload_displacement(&mech, &start_forces);
         let run = |probe: &DVector<f64>| -> Vec<DVector<f64>> {
             let mut world = World::new(&mech, &q, g, dt, 1);
             world.displace(&start);
@@ -180,10 +182,10 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
                 world.reset_torques();
                 drive.apply(&mut world, &loads);
                 let theta: Vec<f64> = p.iter().take(n).copied().collect();
-                let torques = &pinv * (-rbr::simulation::gravity_torques(&mech, &theta, &g))
+                let torques = &pinv * (-rbr::sim::world::gravity_torques(&mech, &theta, &g))
                     + &xi0 * lambda
                     + probe * ramp(out.len() as f64 * dt);
-                rbr::simulation::apply_motor_torques(&mut world, &mech.train, torques.as_slice());
+                rbr::sim::world::apply_motor_torques(&mut world, &mech.train, torques.as_slice());
                 world.step();
                 out.push(world.positions().rows(0, n).into_owned());
             }
@@ -240,7 +242,7 @@ fn drive_modes_have_n_free_motions_and_bound_the_time_step() {
         let mech = mechanism(name);
         let world = World::new(&mech, &mech.posture, Vector3::zeros(), 1e-5, 1);
         let p0 = world.positions();
-        let drive = rbr::simulation::DriveTrain::new(&mech, &p0).unwrap();
+        let drive = rbr::sim::drive_train::DriveTrain::new(&mech, &p0).unwrap();
         let w = drive.natural_frequencies(&mech, &mech.posture);
         let n = mech.arm.dof();
         let top = *w.last().unwrap();

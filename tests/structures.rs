@@ -3,7 +3,7 @@
 use nalgebra::DMatrix;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rbr::structures::{self, LineSpan, ZeroElements};
+use rbr::design::structures::{self, LineSpan, ZeroElements};
 use std::collections::BTreeSet;
 
 /// Canonical multiset of spans (first ascending, longer first).
@@ -204,7 +204,7 @@ fn table4_text_claims_26_admissible_for_zero_m23_sparsest_g2s2_7_and_g2se_4() {
 
 #[test]
 fn admissibility_doc_is_current() {
-    let doc = rbr::report::admissibility_comparison();
+    let doc = rbr::cli::tables::admissibility_comparison();
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/admissibility-tables.md");
     if std::env::var_os("RBR_BLESS").is_some() {
         std::fs::write(path, &doc).unwrap();
@@ -215,8 +215,8 @@ fn admissibility_doc_is_current() {
         "docs/admissibility-tables.md is stale: run RBR_BLESS=1 cargo test --release admissibility_doc"
     );
     // Table 3 agrees with the print; Table 4 differs only where the print breaks its axioms.
-    assert!(rbr::report::admissibility_differences(2).is_empty());
-    let diffs = rbr::report::admissibility_differences(3);
+    assert!(rbr::cli::tables::admissibility_differences(2).is_empty());
+    let diffs = rbr::cli::tables::admissibility_differences(3);
     assert!(!diffs.is_empty());
     assert!(
         diffs

@@ -8,7 +8,7 @@
 //! B(j,l)^2 / B(j,r)^2` (the part of joint j's reflected inertia carried by line l over the
 //! part carried by line r), used as `phi = ln rho`.
 
-use crate::structures::StructurePattern;
+use crate::design::structures::StructurePattern;
 use nalgebra::{DMatrix, DVector};
 
 /// Residual below which the equations count as solved (dimensionless, max norm).

@@ -5,7 +5,7 @@
 //! ratio. `M_p = A_i diag(w_k a_kk^2) A_i^T` fixes which signs of the `b_jk` can match
 //! M_p; the motor directions fix the signs of the `a_kk`.
 
-use crate::structures::{StructurePattern, ZeroElements};
+use crate::design::structures::{StructurePattern, ZeroElements};
 use nalgebra::DMatrix;
 use serde::Serialize;
 

@@ -2,7 +2,7 @@
 //! panel each, as a PNG.
 
 use super::Series;
-use crate::mechanism::Mechanism;
+use crate::train::mechanism::Mechanism;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;

@@ -11,8 +11,8 @@
 //! Timeline `sim_time`: simulation time (s). The scalar series are sent as columns when
 //! the recording closes (also after a run that stopped early).
 
-use crate::mechanism::Mechanism;
-use crate::scenario::Sample;
+use crate::sim::Sample;
+use crate::train::mechanism::Mechanism;
 use nalgebra::Isometry3;
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::path::{Path, PathBuf};

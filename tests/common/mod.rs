@@ -2,8 +2,8 @@
 #![allow(dead_code)] // each test crate uses part of it
 
 use rbr::design::Design;
-use rbr::mechanism::Mechanism;
 use rbr::model::Model;
+use rbr::train::mechanism::Mechanism;
 use std::path::Path;
 
 /// `models/<name>.toml`, validated.
@@ -21,7 +21,7 @@ pub fn model(name: &str) -> Model {
 pub fn mechanism_of(name: &str) -> (Model, Design, Mechanism) {
     let m = model(name);
     let d = rbr::design::design(&m).unwrap();
-    let (d, _) = rbr::matching::matched(&m, &d).unwrap();
+    let (d, _) = rbr::train::matching::matched(&m, &d).unwrap();
     let mech = Mechanism::from_design(&m, &d).unwrap();
     (m, d, mech)
 }

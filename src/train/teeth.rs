@@ -4,49 +4,8 @@
 //! gain); a train's ratio is the product over its stages. Signs are realized elsewhere
 //! (external or internal meshes, idlers, bevel placement).
 
+pub use crate::spec::ToothLimits;
 use serde::{Deserialize, Serialize};
-
-/// Limits of the search.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ToothLimits {
-    /// Fewest teeth on any gear (default 12).
-    #[serde(default = "default_min")]
-    pub min: u32,
-    /// Most teeth on any gear (default 150).
-    #[serde(default = "default_max")]
-    pub max: u32,
-    /// Largest relative error of a realized ratio (default 0.005).
-    #[serde(default = "default_tolerance")]
-    pub tolerance: f64,
-    /// Most stages for one ratio (default 3).
-    #[serde(default = "default_stages")]
-    pub max_stages: usize,
-}
-
-fn default_min() -> u32 {
-    12
-}
-fn default_max() -> u32 {
-    150
-}
-fn default_tolerance() -> f64 {
-    0.005
-}
-fn default_stages() -> usize {
-    3
-}
-
-impl Default for ToothLimits {
-    fn default() -> Self {
-        ToothLimits {
-            min: default_min(),
-            max: default_max(),
-            tolerance: default_tolerance(),
-            max_stages: default_stages(),
-        }
-    }
-}
 
 /// One stage: a driver gear and the gear it drives.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -11,7 +11,7 @@ use std::fmt;
 mod paper;
 
 /// Highest number of joints supported by enumeration and design.
-pub const MAX_DOF: usize = 6;
+pub use crate::spec::MAX_DOF;
 
 /// Letters naming the joint axis a motor sits on, joint 1 first: ground, shoulder, elbow
 /// (the paper's), then wrist 1, wrist 2 (pitch) and flange for joints 4–6.

@@ -1,12 +1,12 @@
 //! Output directories: every file of a stage written together or not at all.
 
+use crate::cli::report;
 use crate::design::Design;
 use crate::error::{InputError, Result};
-use crate::geartrain;
-use crate::matching;
-use crate::mechanism::Mechanism;
 use crate::model::Model;
-use crate::report;
+use crate::train;
+use crate::train::matching;
+use crate::train::mechanism::Mechanism;
 use std::path::{Path, PathBuf};
 
 /// What `write_design` wrote.
@@ -27,7 +27,7 @@ pub fn write_design(dir: &Path, model: &Model, rotor_match: &Design) -> Result<W
     let design = &design;
     let mech = Mechanism::from_design(model, design)?;
     let (arm, q) = (&mech.arm, &mech.posture);
-    let checks = geartrain::check(
+    let checks = train::check(
         arm,
         q,
         &mech.train,

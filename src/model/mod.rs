@@ -1,112 +1,14 @@
 //! Mechanism model files (`models/<name>.toml`): the primary arm's inertia at the design
 //! posture, the motors, and optional design choices. Units: SI (kg m^2, N m).
 
+mod file;
+
 use crate::arm::{self, PrimaryArm};
 use crate::error::{InputError, Result};
-use crate::geartrain::{GearSettings, MotorRating};
-use crate::structures::{self, MAX_DOF, StructurePattern, ZeroElements};
+use crate::spec::{GearSettings, MAX_DOF, MotorRating};
+pub use file::{DesignSection, FreeChoice, ModelFile, MotorsSection, PrimarySection};
 use nalgebra::DMatrix;
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
-/// Relative size below which an off-diagonal element of M_p counts as zero:
-/// `|M_p(i,j)| <= ZERO_TOLERANCE * sqrt(M_p(i,i) M_p(j,j))`.
-pub const ZERO_TOLERANCE: f64 = 1e-9;
-
-/// The file as written.
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct ModelFile {
-    /// Short name, used for log and output folders.
-    pub name: String,
-    /// Free text.
-    #[serde(default)]
-    pub description: String,
-    /// The primary links (equivalent open-loop chain).
-    pub primary: PrimarySection,
-    /// One entry per transmission line, in column order of A.
-    pub motors: MotorsSection,
-    /// Optional design choices.
-    #[serde(default)]
-    pub design: DesignSection,
-    /// Gear-train layout choices (all optional).
-    #[serde(default)]
-    pub gears: GearSettings,
-}
-
-/// `[primary]`: the primary links, as M_p at the design posture or as a URDF and a
-/// design posture.
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct PrimarySection {
-    /// M_p, rows of n numbers, in units of `mass_matrix_scale` kg m^2.
-    pub mass_matrix: Option<Vec<Vec<f64>>>,
-    /// kg m^2 per unit of `mass_matrix` (default 1; the paper writes 1e-7).
-    #[serde(default = "one")]
-    pub mass_matrix_scale: f64,
-    /// URDF of the primary arm (path relative to the model file); M_p is computed from it.
-    pub urdf: Option<PathBuf>,
-    /// Design posture, joint angles in rad (with `urdf`).
-    pub posture: Option<Vec<f64>>,
-}
-
-fn one() -> f64 {
-    1.0
-}
-
-/// `[motors]`: per transmission line k = 1..n+1.
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct MotorsSection {
-    /// Inertia of input link k (rotor and first gear) about its own axis, kg m^2.
-    pub input_inertia: Vec<f64>,
-    /// Direction of motor k's torque on its input link, +1 or -1 along the link's axis.
-    pub direction: Vec<i32>,
-    /// Largest torque of each motor, N m (default 1 N m each).
-    pub torque_max: Option<Vec<f64>>,
-    /// Preload as a fraction of the largest torque (default 0.05, at most 0.10).
-    #[serde(default = "default_preload")]
-    pub preload_fraction: f64,
-}
-
-fn default_preload() -> f64 {
-    0.05
-}
-
-/// `[design]`: choices the designer may fix; the rest is chosen by rbr.
-#[derive(Debug, Clone, Default, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct DesignSection {
-    /// Structure label, e.g. `g^2s^2-7`; default: the best admissible one.
-    pub structure: Option<String>,
-    /// Values for the free parameters of the solution family.
-    #[serde(default)]
-    pub free: Vec<FreeChoice>,
-    /// Scale the first-stage ratios so the laid-out train, gears included, has the largest
-    /// acceleration capacity (default true; false keeps the paper's rotor-only match).
-    #[serde(default = "yes")]
-    pub gear_match: bool,
-}
-
-fn yes() -> bool {
-    true
-}
-
-/// A free parameter fixed by the designer: the inertia share ratio
-/// `w_line A(joint,line)^2 / (w_ref A(joint,ref)^2)` (the paper's k^2 for joint 3,
-/// lines 3 over 1, with equal input inertias).
-#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct FreeChoice {
-    /// Joint, 1-based.
-    pub joint: usize,
-    /// Transmission line (column of A), 1-based.
-    pub line: usize,
-    /// Reference line, 1-based.
-    pub reference_line: usize,
-    /// Value of the share ratio (> 0).
-    pub share_ratio: f64,
-}
 
 /// A validated model.
 #[derive(Debug, Clone)]
@@ -123,11 +25,12 @@ pub struct Model {
     pub input_inertia: Vec<f64>,
     /// Motor directions, +1 or -1.
     pub direction: Vec<i8>,
-    /// Structure fixed by the model, if any (checked admissible).
-    pub structure: Option<StructurePattern>,
+    /// Structure label fixed by the model, if any (resolved and checked admissible by
+    /// the design stage, `design::design`).
+    pub structure: Option<String>,
     /// Free parameters fixed by the model.
     pub free: Vec<FreeChoice>,
-    /// Whether the gear-aware match (see [`crate::matching`]) follows the paper's match.
+    /// Whether the gear-aware match (`train::matching`) follows the paper's match.
     pub gear_match: bool,
     /// Gear-train layout choices.
     pub gears: GearSettings,
@@ -140,20 +43,6 @@ impl Model {
     pub fn dof(&self) -> usize {
         self.m_p.nrows()
     }
-    /// Off-diagonal elements of M_p that are zero (see [`ZERO_TOLERANCE`]).
-    pub fn zeros(&self) -> ZeroElements {
-        zero_elements(&self.m_p)
-    }
-}
-
-/// Zero off-diagonal elements of a symmetric matrix (see [`ZERO_TOLERANCE`]).
-pub fn zero_elements(m: &DMatrix<f64>) -> ZeroElements {
-    let n = m.nrows();
-    ZeroElements::new(
-        (0..n)
-            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
-            .filter(|&(i, j)| m[(i, j)].abs() <= ZERO_TOLERANCE * (m[(i, i)] * m[(j, j)]).sqrt()),
-    )
 }
 
 /// Read and validate a model file.
@@ -288,30 +177,7 @@ fn validate(file: ModelFile, base: &Path) -> Result<Model> {
                 .fix("use +1 or -1 (the sign of the motor's torque along its axis)"),
         );
     }
-    let zeros = zero_elements(&m_p);
-    let structure = match &file.design.structure {
-        None => None,
-        Some(label) => {
-            let p = structures::by_label(n, label).ok_or_else(|| {
-                InputError::new(format!("unknown structure label `{label}` for {n} joints"))
-                    .field("design.structure")
-                    .fix(format!("list the labels with `rbr structures --dof {n}`"))
-            })?;
-            structures::admissibility(&p, &zeros).map_err(|why| {
-                InputError::new(format!("structure {label} is not admissible for this M_p: {why}"))
-                    .field("design.structure")
-                    .fix(format!(
-                        "choose one listed by `rbr structures --dof {n} --admissible{}`, or leave it out",
-                        zeros
-                            .pairs()
-                            .iter()
-                            .map(|(i, j)| format!(" --zero {},{}", i + 1, j + 1))
-                            .collect::<String>()
-                    ))
-            })?;
-            Some(p)
-        }
-    };
+    let structure = file.design.structure.clone();
     if !file.design.free.is_empty() && structure.is_none() {
         return Err(
             InputError::new("free parameters are given without a structure")

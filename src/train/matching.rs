@@ -11,9 +11,9 @@
 
 use crate::design::{self, Design};
 use crate::error::Result;
-use crate::geartrain;
-use crate::mechanism::Mechanism;
 use crate::model::Model;
+use crate::train;
+use crate::train::mechanism::Mechanism;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -43,8 +43,8 @@ pub struct GearMatch {
 /// and `M_tot` (M_p plus every secondary link) from the train itself.
 pub fn capacity_map(mech: &Mechanism) -> DMatrix<f64> {
     let q = &mech.posture;
-    let a = geartrain::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
-    let m_tot = geartrain::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
+    let a = train::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
+    let m_tot = train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
     m_tot.lu().solve(&a).expect("M_tot is positive definite")
 }
 

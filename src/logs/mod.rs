@@ -15,10 +15,10 @@ mod plot;
 #[cfg(feature = "rerun")]
 mod rrd;
 
-use crate::drive::Flank;
-use crate::mechanism::Mechanism;
-use crate::scenario::Sample;
-use crate::simulation;
+use crate::sim::Sample;
+use crate::sim::drive::Flank;
+use crate::sim::world;
+use crate::train::mechanism::Mechanism;
 use cdr::Cdr;
 use nalgebra::{Isometry3, Unit, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
@@ -103,7 +103,7 @@ fn moving_frames(mech: &Mechanism) -> Vec<Frame> {
         coordinate: j,
     });
     let gears = mech.train.gears.iter().enumerate().filter_map(|(g, gear)| {
-        simulation::gear_coordinate(mech, g).map(|c| Frame {
+        world::gear_coordinate(mech, g).map(|c| Frame {
             parent: links[gear.bearing].name.clone(),
             child: gear.name.clone(),
             origin: gear.origin.isometry(),

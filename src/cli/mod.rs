@@ -1,0 +1,5 @@
+//! What the command line prints and writes: reports (text, Markdown) and output folders.
+
+pub mod output;
+pub mod report;
+pub mod tables;

@@ -1,0 +1,101 @@
+//! The model file as written (`models/<name>.toml`): its tables and fields with their
+//! defaults, before validation. Units: SI (kg m^2, N m, rad).
+
+use crate::spec::GearSettings;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// The file as written.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelFile {
+    /// Short name, used for log and output folders.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// The primary links (equivalent open-loop chain).
+    pub primary: PrimarySection,
+    /// One entry per transmission line, in column order of A.
+    pub motors: MotorsSection,
+    /// Optional design choices.
+    #[serde(default)]
+    pub design: DesignSection,
+    /// Gear-train layout choices (all optional).
+    #[serde(default)]
+    pub gears: GearSettings,
+}
+
+/// `[primary]`: the primary links, as M_p at the design posture or as a URDF and a
+/// design posture.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PrimarySection {
+    /// M_p, rows of n numbers, in units of `mass_matrix_scale` kg m^2.
+    pub mass_matrix: Option<Vec<Vec<f64>>>,
+    /// kg m^2 per unit of `mass_matrix` (default 1; the paper writes 1e-7).
+    #[serde(default = "one")]
+    pub mass_matrix_scale: f64,
+    /// URDF of the primary arm (path relative to the model file); M_p is computed from it.
+    pub urdf: Option<PathBuf>,
+    /// Design posture, joint angles in rad (with `urdf`).
+    pub posture: Option<Vec<f64>>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// `[motors]`: per transmission line k = 1..n+1.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotorsSection {
+    /// Inertia of input link k (rotor and first gear) about its own axis, kg m^2.
+    pub input_inertia: Vec<f64>,
+    /// Direction of motor k's torque on its input link, +1 or -1 along the link's axis.
+    pub direction: Vec<i32>,
+    /// Largest torque of each motor, N m (default 1 N m each).
+    pub torque_max: Option<Vec<f64>>,
+    /// Preload as a fraction of the largest torque (default 0.05, at most 0.10).
+    #[serde(default = "default_preload")]
+    pub preload_fraction: f64,
+}
+
+fn default_preload() -> f64 {
+    0.05
+}
+
+/// `[design]`: choices the designer may fix; the rest is chosen by rbr.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesignSection {
+    /// Structure label, e.g. `g^2s^2-7`; default: the best admissible one.
+    pub structure: Option<String>,
+    /// Values for the free parameters of the solution family.
+    #[serde(default)]
+    pub free: Vec<FreeChoice>,
+    /// Scale the first-stage ratios so the laid-out train, gears included, has the largest
+    /// acceleration capacity (default true; false keeps the paper's rotor-only match).
+    #[serde(default = "yes")]
+    pub gear_match: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// A free parameter fixed by the designer: the inertia share ratio
+/// `w_line A(joint,line)^2 / (w_ref A(joint,ref)^2)` (the paper's k^2 for joint 3,
+/// lines 3 over 1, with equal input inertias).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FreeChoice {
+    /// Joint, 1-based.
+    pub joint: usize,
+    /// Transmission line (column of A), 1-based.
+    pub line: usize,
+    /// Reference line, 1-based.
+    pub reference_line: usize,
+    /// Value of the share ratio (> 0).
+    pub share_ratio: f64,
+}

@@ -1,0 +1,28 @@
+//! Simulated runs of a mechanism in rapier: the drive prepared for simulation (mesh
+//! stiffness, time step), trajectory tracking with the RBR torque distribution (or a
+//! conventional one), and the probes that measure the structure matrix and the
+//! acceleration map.
+//!
+//! Controller (every `control_period`): computed torque with the rigid-mesh model
+//! `M_tot = M_p + secondary links` and gravity, plus PD on the joint angles; joint torques
+//! `tau` are distributed over the motors by `xi = A^+ tau + lambda xi_0` with the smallest
+//! lambda that keeps every motor at or above its preload in its own direction *and* every
+//! mesh of its line loaded by at least that preload after the line's gears have taken the
+//! torque for their own acceleration (gear-inertia feedforward). Lambda may fall no faster
+//! than the `preload_hold` time constant (abrupt drops of the internal preload ring the
+//! drive). Each motor applies only its own direction, clamped to its limit.
+
+mod controller;
+pub mod drive;
+pub mod drive_train;
+mod prepare;
+mod probe;
+mod tracking;
+mod trajectory;
+pub mod world;
+
+pub use controller::Allocation;
+pub use prepare::{Conditions, Modes, Prepared, conventional, mesh_modes, without_motor};
+pub use probe::{Probe, probe};
+pub use tracking::{Divergence, RunStats, Sample, Tracker, interrupt, rigid_peak_command, track};
+pub use trajectory::Sinusoid;

@@ -1,0 +1,142 @@
+//! Motor-torque probes: a small torque on one motor at a time, at rest at the design
+//! posture, from which the structure matrix and the acceleration map are measured.
+
+use super::controller::Controller;
+use super::tracking::{check_finite, preloaded_world};
+use super::{Allocation, Divergence, Prepared, Sample};
+use crate::sim::drive;
+use crate::sim::drive_train::DriveTrain;
+use crate::sim::world;
+use crate::train;
+use nalgebra::DVector;
+use serde::Serialize;
+use std::f64::consts::PI;
+
+/// What a motor-torque probe measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct Probe {
+    /// The probing motor (0-based).
+    pub motor: usize,
+    /// Probe torque on it, N m (in its own direction).
+    pub torque: f64,
+    /// Free joints: fitted joint accelerations, rad/s^2.
+    pub acceleration: Option<Vec<f64>>,
+    /// Held joints: average holding torque that balances the probe, N m.
+    pub holding_torque: Option<Vec<f64>>,
+}
+
+/// Probe one motor from rest at the design posture: the motors hold the arm against
+/// gravity with every motor at its preload (the start is a static equilibrium), and motor
+/// `motor` adds a probe torque ramped in over two periods of the lowest mesh mode
+/// (quasi-static for the drive). With `held` (probe 5 % of the motor's limit), critically
+/// damped springs at half the lowest mesh mode hold every joint at the design posture and
+/// their torque, averaged over the last four of eight lowest-mode periods, is returned.
+/// Otherwise (probe 0.5 %, so the posture and M barely change) the joints move freely and
+/// `q - q* = g S2(t) + c r(t)` is fitted per joint over eight periods (S2 the double
+/// integral of the ramp r; c the drive's quasi-static deflection); g is the acceleration.
+pub fn probe(
+    p: &Prepared,
+    motor: usize,
+    held: bool,
+    observer: &mut dyn FnMut(&Sample),
+) -> Result<Probe, Divergence> {
+    let mech = &p.mech;
+    let c = &p.conditions;
+    let n = mech.arm.dof();
+    let q0 = mech.posture.clone();
+    let controller = Controller::new(mech, Allocation::Redundant, c);
+    let hold = drive::distribute(
+        &controller.pinv,
+        &controller.xi0,
+        &controller.dir,
+        &controller.preload,
+        &controller.limit,
+        &(-world::gravity_torques(mech, &q0, &c.gravity)),
+    );
+    let mut world = preloaded_world(p, &hold.xi);
+    let drive = DriveTrain::new(mech, &world::design_positions(mech)).expect("analysed train");
+    let period = 1.0 / p.simulated.lowest;
+    let (ramp_time, duration) = (2.0 * period, 8.0 * period);
+    let ramp = |t: f64| {
+        let x = (t / ramp_time).min(1.0);
+        x * x * (3.0 - 2.0 * x)
+    };
+    // Free joints: a small probe keeps the posture (and so M) nearly constant over the fit.
+    let fraction = if held { 0.05 } else { 0.005 };
+    let torque = fraction * mech.train.motors[motor].torque_max * controller.dir[motor];
+    let m_tot = train::total_inertia(&mech.arm, &q0, &mech.train).expect("analysed train");
+    let w_hold = 2.0 * PI * p.simulated.lowest / 2.0;
+    let spring: Vec<(f64, f64)> = (0..n)
+        .map(|j| {
+            let m = m_tot[(j, j)];
+            (m * w_hold * w_hold, 2.0 * m * w_hold)
+        })
+        .collect();
+    let steps = (duration / p.dt).round() as usize;
+    let average_from = ((duration - 4.0 * period) / p.dt).round() as usize;
+    let every = ((c.control_period / p.dt).round() as usize).max(1);
+    let desired = DVector::from_column_slice(&q0);
+    let (mut s1, mut s2) = (0.0, 0.0);
+    // Normal equations of the fit q - q* = g S2(t) + c r(t) per joint (c: the drive's
+    // quasi-static deflection under the probe).
+    let mut normal = nalgebra::Matrix2::zeros();
+    let mut rhs = vec![nalgebra::Vector2::zeros(); n];
+    let mut holding = DVector::zeros(n);
+    let mut pos = world.positions();
+    for step in 0..steps {
+        let t = step as f64 * p.dt;
+        let vel = world.velocities();
+        check_finite(mech, t, &pos, &vel)?;
+        let theta: Vec<f64> = pos.iter().take(n).copied().collect();
+        let mut xi = &controller.pinv * (-world::gravity_torques(mech, &theta, &c.gravity))
+            + &controller.xi0 * hold.lambda;
+        xi[motor] += torque * ramp(t);
+        let loads = drive.loads(&pos, &vel);
+        world.apply_drive(&drive, &mech.train, &loads, xi.as_slice());
+        if step % every == 0 {
+            let tau = &controller.a * &xi;
+            observer(&Sample {
+                time: t,
+                positions: &pos,
+                velocities: &vel,
+                desired: &desired,
+                joint_torque_command: &tau,
+                joint_torque: &tau,
+                motor_command: &xi,
+                motor_applied: xi.as_slice(),
+                meshes: &loads,
+            });
+        }
+        if held {
+            let posed = mech.arm.pose(&theta);
+            for j in 0..n {
+                let tau = -spring[j].0 * (pos[j] - q0[j]) - spring[j].1 * vel[j];
+                let axis = posed.axes[j] * tau;
+                world.add_torque(world.links[j + 1], &axis);
+                world.add_torque(world.links[j], &(-axis));
+                if step >= average_from {
+                    holding[j] += tau;
+                }
+            }
+        }
+        world.step();
+        s1 += ramp(t) * p.dt;
+        s2 += s1 * p.dt;
+        pos = world.positions();
+        let basis = nalgebra::Vector2::new(s2, ramp(t + p.dt));
+        normal += basis * basis.transpose();
+        for j in 0..n {
+            rhs[j] += basis * (pos[j] - q0[j]);
+        }
+    }
+    let averaged = (steps - average_from) as f64;
+    Ok(Probe {
+        motor,
+        torque,
+        acceleration: (!held).then(|| {
+            let inv = normal.try_inverse().expect("independent basis");
+            rhs.iter().map(|r| (inv * r)[0]).collect()
+        }),
+        holding_torque: held.then(|| (holding / averaged).iter().copied().collect()),
+    })
+}

@@ -1,0 +1,431 @@
+//! Tracking runs: the mechanism in rapier under the controller, forks and motor failures,
+//! per-mesh contact statistics, and the divergence and Ctrl-C stops.
+
+use super::controller::{Command, Controller};
+use super::{Allocation, Prepared, Sinusoid};
+use crate::sim::drive::{Flank, MeshLoad, MotorElement};
+use crate::sim::drive_train::DriveTrain;
+use crate::sim::world::{self, World};
+use crate::train::mechanism::Mechanism;
+use nalgebra::DVector;
+use serde::Serialize;
+
+/// One recorded instant of a run (passed to an observer at every controller update).
+pub struct Sample<'a> {
+    /// Simulated time, s.
+    pub time: f64,
+    /// Generalized positions: joints, then free gears relative to their bearing links, rad.
+    pub positions: &'a DVector<f64>,
+    /// Generalized velocities, rad/s.
+    pub velocities: &'a DVector<f64>,
+    /// Desired joint angles, rad.
+    pub desired: &'a DVector<f64>,
+    /// Commanded joint torques, N m.
+    pub joint_torque_command: &'a DVector<f64>,
+    /// Resultant joint torques of the applied motor torques, `A xi_applied`, N m.
+    pub joint_torque: &'a DVector<f64>,
+    /// Motor torque commands, N m.
+    pub motor_command: &'a DVector<f64>,
+    /// Motor torques applied, N m.
+    pub motor_applied: &'a [f64],
+    /// Every mesh's state.
+    pub meshes: &'a [MeshLoad],
+}
+
+/// What a run measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunStats {
+    /// Simulated time covered, s.
+    pub duration: f64,
+    /// Sign reversals of each joint's resultant torque `A xi_applied`.
+    pub torque_reversals: Vec<usize>,
+    /// Per mesh: contact losses (loaded flank to none).
+    pub contact_losses: Vec<usize>,
+    /// Per mesh: force reversals (one flank to the other).
+    pub force_reversals: Vec<usize>,
+    /// Per mesh: smallest contact force magnitude while loaded, N (infinite if never loaded).
+    pub min_force: Vec<f64>,
+    /// Largest tracking error, rad.
+    pub max_error: f64,
+    /// RMS tracking error over joints and controller updates, rad.
+    pub rms_error: f64,
+    /// Controller updates with a motor command beyond its limit.
+    pub saturated: usize,
+    /// Largest motor command relative to its limit.
+    pub peak_torque_fraction: f64,
+}
+
+impl RunStats {
+    fn new(n: usize, meshes: usize) -> Self {
+        RunStats {
+            duration: 0.0,
+            torque_reversals: vec![0; n],
+            contact_losses: vec![0; meshes],
+            force_reversals: vec![0; meshes],
+            min_force: vec![f64::INFINITY; meshes],
+            max_error: 0.0,
+            rms_error: 0.0,
+            saturated: 0,
+            peak_torque_fraction: 0.0,
+        }
+    }
+}
+
+/// What a run compares each instant with: the last sign of each joint torque, the last
+/// flank of each mesh and the last flank it was loaded on.
+#[derive(Clone, Debug)]
+struct Edges {
+    torque_sign: Vec<f64>,
+    flank: Vec<Flank>,
+    loaded: Vec<Flank>,
+}
+
+/// A tracking run in progress.
+pub struct Tracker<'a> {
+    prepared: &'a Prepared,
+    trajectory: Sinusoid,
+    world: World,
+    drive: DriveTrain,
+    controller: Controller,
+    motors: Vec<MotorElement>,
+    step: usize,
+    /// Step at which the statistics started (0, or the fork's instant).
+    start_step: usize,
+    every: usize,
+    command: Command,
+    applied: Vec<f64>,
+    joint_torque: DVector<f64>,
+    edges: Edges,
+    squared_error: f64,
+    updates: usize,
+    stats: RunStats,
+}
+
+/// A world at the design posture with every mesh at its static deflection for the motor
+/// torques `xi` (N m): an equilibrium when `xi` holds the arm.
+pub(super) fn preloaded_world(p: &Prepared, xi: &DVector<f64>) -> World {
+    let mech = &p.mech;
+    let start = crate::sim::drive_train::preload_displacement(
+        mech,
+        &crate::sim::drive_train::static_mesh_forces(mech, xi.as_slice()),
+    );
+    let mut world = World::new(mech, &mech.posture, p.conditions.gravity, p.dt, 1);
+    world.displace(&start);
+    world
+}
+
+impl<'a> Tracker<'a> {
+    /// Start at rest at the design posture, every mesh at its static deflection for the
+    /// first command (an equilibrium when the trajectory starts at rest).
+    pub fn new(prepared: &'a Prepared, trajectory: Sinusoid, allocation: Allocation) -> Self {
+        let mech = &prepared.mech;
+        let c = &prepared.conditions;
+        let n = mech.arm.dof();
+        let mut controller = Controller::new(mech, allocation, c);
+        let q0 = DVector::from_column_slice(&mech.posture);
+        let (tau, inertia, desired) =
+            controller.joint_torques(mech, &c.gravity, &trajectory, &q0, &DVector::zeros(n), 0.0);
+        let xi = controller.distribute(mech, &tau, &inertia, 0.0, c.preload_hold);
+        let world = preloaded_world(prepared, &xi);
+        Self::assemble(
+            prepared,
+            trajectory,
+            world,
+            controller,
+            0,
+            Command { tau, xi, desired },
+        )
+    }
+
+    fn assemble(
+        prepared: &'a Prepared,
+        trajectory: Sinusoid,
+        world: World,
+        controller: Controller,
+        step: usize,
+        command: Command,
+    ) -> Self {
+        let mech = &prepared.mech;
+        let (n, meshes) = (mech.arm.dof(), mech.train.meshes.len());
+        let unidirectional = controller.allocation == Allocation::Redundant;
+        Tracker {
+            motors: mech
+                .train
+                .motors
+                .iter()
+                .map(|m| MotorElement {
+                    direction: f64::from(m.direction),
+                    torque_max: m.torque_max,
+                    unidirectional,
+                })
+                .collect(),
+            drive: DriveTrain::new(mech, &world::design_positions(mech)).expect("analysed train"),
+            every: ((prepared.conditions.control_period / prepared.dt).round() as usize).max(1),
+            applied: vec![0.0; mech.train.motors.len()],
+            joint_torque: DVector::zeros(n),
+            edges: Edges {
+                torque_sign: vec![0.0; n],
+                flank: vec![Flank::None; meshes],
+                loaded: vec![Flank::None; meshes],
+            },
+            squared_error: 0.0,
+            updates: 0,
+            stats: RunStats::new(n, meshes),
+            prepared,
+            trajectory,
+            world,
+            controller,
+            step,
+            start_step: step,
+            command,
+        }
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.prepared.dt
+    }
+
+    /// A copy of the run from this instant (same state, fresh statistics).
+    pub fn fork(&self) -> Tracker<'a> {
+        let mech = &self.prepared.mech;
+        let c = &self.prepared.conditions;
+        let mut world = World::new(mech, &mech.posture, c.gravity, self.prepared.dt, 1);
+        world.displace(&(self.world.positions() - world::design_positions(mech)));
+        world.set_velocities(&self.world.velocities());
+        let mut fork = Self::assemble(
+            self.prepared,
+            self.trajectory.clone(),
+            world,
+            self.controller.clone(),
+            self.step,
+            self.command.clone(),
+        );
+        fork.motors = self.motors.clone();
+        fork.applied = self.applied.clone();
+        fork.edges = self.edges.clone();
+        fork
+    }
+
+    /// Motor `k` stops (zero torque from now on); the controller, told at once, shares the
+    /// joint torques among the other n motors, now driven both ways.
+    pub fn fail_motor(&mut self, k: usize) {
+        self.controller.fail(k);
+        self.motors[k].torque_max = 0.0;
+        for (i, m) in self.motors.iter_mut().enumerate() {
+            if i != k {
+                m.unidirectional = false;
+            }
+        }
+    }
+
+    /// Run until time `until` (s), calling `observer` at every controller update.
+    pub fn run(&mut self, until: f64, observer: &mut dyn FnMut(&Sample)) -> Result<(), Divergence> {
+        let mech = &self.prepared.mech;
+        let c = &self.prepared.conditions;
+        let dt = self.prepared.dt;
+        let n = mech.arm.dof();
+        let start = self.time();
+        let steps = ((until - start) / dt).round().max(0.0) as usize;
+        for _ in 0..steps {
+            let t = self.time();
+            let (p, v) = (self.world.positions(), self.world.velocities());
+            check_finite(mech, t, &p, &v)?;
+            let loads = self.drive.loads(&p, &v);
+            if self.step % self.every == 0 {
+                let q = p.rows(0, n).into_owned();
+                let qd = self.controller.joint_rates(&v);
+                let (tau, inertia, desired) =
+                    self.controller
+                        .joint_torques(mech, &c.gravity, &self.trajectory, &q, &qd, t);
+                let xi = self.controller.distribute(
+                    mech,
+                    &tau,
+                    &inertia,
+                    self.every as f64 * dt,
+                    c.preload_hold,
+                );
+                self.command = Command { tau, xi, desired };
+                self.update_motors();
+                let error = &q - &self.command.desired;
+                self.stats.max_error = self.stats.max_error.max(error.amax());
+                self.squared_error += error.norm_squared() / n as f64;
+                self.updates += 1;
+                observer(&Sample {
+                    time: t,
+                    positions: &p,
+                    velocities: &v,
+                    desired: &self.command.desired,
+                    joint_torque_command: &self.command.tau,
+                    joint_torque: &self.joint_torque,
+                    motor_command: &self.command.xi,
+                    motor_applied: &self.applied,
+                    meshes: &loads,
+                });
+            }
+            self.count_mesh_states(&loads);
+            self.world
+                .apply_drive(&self.drive, &mech.train, &loads, &self.applied);
+            self.world.step();
+            self.step += 1;
+        }
+        Ok(())
+    }
+
+    fn update_motors(&mut self) {
+        let xi = &self.command.xi;
+        let limit = &self.controller.limit;
+        self.stats.saturated += usize::from((0..xi.len()).any(|k| xi[k].abs() > limit[k]));
+        for (k, m) in self.motors.iter().enumerate() {
+            self.applied[k] = m.applied(xi[k]);
+            self.stats.peak_torque_fraction =
+                self.stats.peak_torque_fraction.max(xi[k].abs() / limit[k]);
+        }
+        self.joint_torque = &self.controller.a * DVector::from_column_slice(&self.applied);
+        let last = &mut self.edges.torque_sign;
+        for j in 0..self.joint_torque.len() {
+            let sign = self.joint_torque[j].signum();
+            if last[j] != 0.0 && sign != last[j] {
+                self.stats.torque_reversals[j] += 1;
+            }
+            last[j] = sign;
+        }
+    }
+
+    fn count_mesh_states(&mut self, loads: &[MeshLoad]) {
+        let e = &mut self.edges;
+        for (i, l) in loads.iter().enumerate() {
+            if e.flank[i] != Flank::None && l.flank == Flank::None {
+                self.stats.contact_losses[i] += 1;
+            }
+            if l.flank != Flank::None {
+                if e.loaded[i] != Flank::None && e.loaded[i] != l.flank {
+                    self.stats.force_reversals[i] += 1;
+                }
+                e.loaded[i] = l.flank;
+                self.stats.min_force[i] = self.stats.min_force[i].min(l.force.abs());
+            }
+            e.flank[i] = l.flank;
+        }
+    }
+
+    /// What the run measured since it started (or was forked).
+    pub fn stats(&self) -> RunStats {
+        RunStats {
+            duration: (self.step - self.start_step) as f64 * self.prepared.dt,
+            rms_error: (self.squared_error / self.updates.max(1) as f64).sqrt(),
+            ..self.stats.clone()
+        }
+    }
+}
+
+/// Largest motor command relative to its limit over a trajectory on the rigid model (the
+/// arm exactly on the reference), sampled at 1 kHz: what a run will roughly ask for.
+pub fn rigid_peak_command(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> f64 {
+    let mech = &p.mech;
+    let c = &p.conditions;
+    let mut controller = Controller::new(mech, Allocation::Redundant, c);
+    let q0 = DVector::from_column_slice(&mech.posture);
+    let samples = (duration * 1000.0).ceil() as usize;
+    let mut peak = 0.0f64;
+    for s in 0..=samples {
+        let t = s as f64 * 1e-3;
+        let (dq, dv, _) = trajectory.at(t);
+        let (tau, inertia, _) =
+            controller.joint_torques(mech, &c.gravity, trajectory, &(&q0 + dq), &dv, t);
+        let xi = controller.distribute(mech, &tau, &inertia, 1e-3, c.preload_hold);
+        for k in 0..xi.len() {
+            peak = peak.max(xi[k].abs() / controller.limit[k]);
+        }
+    }
+    peak
+}
+
+/// Run a tracking scenario from the start to `duration` s with no observer.
+pub fn track(
+    prepared: &Prepared,
+    trajectory: Sinusoid,
+    allocation: Allocation,
+    duration: f64,
+) -> Result<RunStats, Divergence> {
+    let mut tracker = Tracker::new(prepared, trajectory, allocation);
+    tracker.run(duration, &mut |_| {})?;
+    Ok(tracker.stats())
+}
+
+/// A run that stopped because the simulation diverged.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Divergence {
+    /// Simulated time, s.
+    pub time: f64,
+    /// The first bad quantity.
+    pub quantity: String,
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.quantity == INTERRUPTED {
+            write!(f, "the run was interrupted at t = {:.6} s", self.time)
+        } else {
+            write!(
+                f,
+                "the simulation diverged at t = {:.6} s: {}",
+                self.time, self.quantity
+            )
+        }
+    }
+}
+
+/// The quantity of a run stopped by [`interrupt`].
+const INTERRUPTED: &str = "interrupted (Ctrl-C)";
+
+static INTERRUPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Ask every run to stop at its next step (e.g. on Ctrl-C): each returns a [`Divergence`]
+/// naming the interruption, so its logs are closed as for any other stop.
+pub fn interrupt() {
+    INTERRUPT.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Largest joint or gear rate still taken as physical, rad/s.
+const RATE_LIMIT: f64 = 1e5;
+
+/// Names the first coordinate whose angle is not finite or whose rate is not finite or
+/// beyond [`RATE_LIMIT`].
+pub(super) fn check_finite(
+    mech: &Mechanism,
+    t: f64,
+    p: &DVector<f64>,
+    v: &DVector<f64>,
+) -> Result<(), Divergence> {
+    if INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+        return Err(Divergence {
+            time: t,
+            quantity: INTERRUPTED.into(),
+        });
+    }
+    let bad = (0..p.len()).find(|&k| !p[k].is_finite() || !(v[k].abs() <= RATE_LIMIT));
+    let Some(k) = bad else { return Ok(()) };
+    let n = mech.arm.dof();
+    let name = if k < n {
+        format!("joint `{}`", mech.arm.joints[k].name)
+    } else {
+        let gear = mech
+            .train
+            .gears
+            .iter()
+            .filter(|g| !g.fixed)
+            .nth(k - n)
+            .expect("a coordinate per free gear");
+        format!("gear `{}`", gear.name)
+    };
+    let quantity = if !p[k].is_finite() {
+        format!("angle of {name} is {}", p[k])
+    } else {
+        format!(
+            "rate of {name} is {:.3e} rad/s (limit {RATE_LIMIT:.0e})",
+            v[k]
+        )
+    };
+    Err(Divergence { time: t, quantity })
+}

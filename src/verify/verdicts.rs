@@ -1,0 +1,241 @@
+//! The verdicts drawn from a verification's runs, each with its measured figure and bound.
+
+use super::Verification;
+use super::scenarios::Tracking;
+use crate::sim::{Prepared, RunStats};
+use serde::Serialize;
+
+/// One verdict: what was checked, whether it holds, the measured figure and its bound.
+#[derive(Clone, Debug, Serialize)]
+pub struct Verdict {
+    /// Short name.
+    pub name: String,
+    /// Whether it holds.
+    pub pass: bool,
+    /// The measured figure (units in `detail`).
+    pub figure: f64,
+    /// The bound it is held to.
+    pub bound: f64,
+    /// What figure and bound mean, with units and the supporting numbers.
+    pub detail: String,
+}
+
+fn list(names: &[String], counts: impl Fn(usize) -> bool) -> String {
+    let picked: Vec<&str> = (0..names.len())
+        .filter(|&i| counts(i))
+        .map(|i| names[i].as_str())
+        .collect();
+    if picked.is_empty() {
+        "none".into()
+    } else {
+        picked.join(", ")
+    }
+}
+
+/// Meshes that lost contact or reversed force in a run.
+fn backlash_meshes(names: &[String], s: &RunStats) -> String {
+    list(names, |i| s.contact_losses[i] + s.force_reversals[i] > 0)
+}
+
+impl Verdict {
+    fn new(name: &str, pass: bool, figure: f64, bound: f64, detail: String) -> Verdict {
+        Verdict {
+            name: name.into(),
+            pass,
+            figure,
+            bound,
+            detail,
+        }
+    }
+}
+
+/// The verdicts of a verification (those its scenarios support).
+pub(super) fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
+    let mut out = vec![mode_verdict(v, p)];
+    if let Some(t) = &v.tracking {
+        out.extend(tracking_verdicts(v, t));
+    }
+    out.extend(probe_verdicts(v));
+    out
+}
+
+/// The simulated drive's lowest mesh mode against the controller bandwidth.
+fn mode_verdict(v: &Verification, p: &Prepared) -> Verdict {
+    let ratio = v.simulated_modes.lowest / v.bandwidth;
+    Verdict::new(
+        "mesh modes above the bandwidth",
+        ratio >= p.conditions.mode_margin * (1.0 - 1e-9),
+        ratio,
+        p.conditions.mode_margin,
+        format!(
+            "lowest mesh mode / controller bandwidth: {:.1} Hz / {:.1} Hz (geometric stiffness: lowest {:.1} Hz, stiffest {:.0} Hz; simulated stiffest {:.0} Hz, dt {:.3e} s = 1/{:.0} of its period)",
+            v.simulated_modes.lowest,
+            v.bandwidth,
+            v.geometric_modes.lowest,
+            v.geometric_modes.stiffest,
+            v.simulated_modes.stiffest,
+            v.dt,
+            p.conditions.steps_per_period
+        ),
+    )
+}
+
+/// Verdicts of the tracking runs: torque range, backlash-free, the conventional baseline,
+/// the error ratio and fail-safe.
+fn tracking_verdicts(v: &Verification, t: &Tracking) -> Vec<Verdict> {
+    let mut out = Vec::new();
+    let mut verdict = |name: &str, pass: bool, figure: f64, bound: f64, detail: String| {
+        out.push(Verdict::new(name, pass, figure, bound, detail));
+    };
+    {
+        let r = &t.reversal;
+        verdict(
+            "reversal uses the torque range",
+            r.peak_torque_fraction >= 0.5,
+            r.peak_torque_fraction,
+            0.5,
+            format!(
+                "largest motor command / limit in reversal (amplitude {:.4} rad, {:?} Hz, {:.3} s)",
+                t.trajectory.amplitude[0], t.trajectory.frequency, t.duration
+            ),
+        );
+        let events: usize =
+            r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
+        let fewest_reversals = r.torque_reversals.iter().copied().min().unwrap_or(0);
+        let min_force = r.min_force.iter().copied().fold(f64::INFINITY, f64::min);
+        verdict(
+            "backlash-free",
+            events == 0 && fewest_reversals >= 4,
+            events as f64,
+            0.0,
+            format!(
+                "contact losses + force reversals over {} meshes in reversal (joint torque reversals {:?}, at least 4 each; smallest mesh force {:.3} N; backlash {:.1}-{:.1} um; largest error {:.3e} rad)",
+                r.contact_losses.len(),
+                r.torque_reversals,
+                min_force,
+                v.backlash.0 * 1e6,
+                v.backlash.1 * 1e6,
+                r.max_error
+            ),
+        );
+        if let Some(c) = &t.conventional {
+            let conv_losing = c.contact_losses.iter().filter(|&&x| x > 0).count();
+            verdict(
+                "baseline loses contact",
+                conv_losing > 0 && c.torque_reversals.iter().all(|&x| x > 0),
+                conv_losing as f64,
+                1.0,
+                format!(
+                    "meshes losing contact in conventional (line {} removed; joint torque reversals {:?}): {}",
+                    t.removed_line,
+                    c.torque_reversals,
+                    backlash_meshes(&t.conventional_meshes, c)
+                ),
+            );
+            let error_ratio = c.max_error / r.max_error;
+            verdict(
+                "baseline error / RBR error",
+                error_ratio >= 5.0,
+                error_ratio,
+                5.0,
+                format!(
+                    "largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
+                    c.max_error, r.max_error, c.rms_error, r.rms_error
+                ),
+            );
+            if let (Some(failures), Some(bases)) = (&t.failures, &t.failure_baselines) {
+                out.push(fail_safe(t, failures, bases));
+            }
+        }
+    }
+    out
+}
+
+/// Fail-safe: the worst ratio of a failure's error to that of the conventional drive of
+/// the lines that remain.
+fn fail_safe(t: &Tracking, failures: &[RunStats], bases: &[RunStats]) -> Verdict {
+    let ratio = |k: usize| failures[k].max_error / bases[k].max_error;
+    let worst = (0..failures.len())
+        .max_by(|&x, &y| ratio(x).total_cmp(&ratio(y)))
+        .expect("motors");
+    Verdict::new(
+        "fail-safe",
+        ratio(worst) <= FAIL_SAFE_FACTOR,
+        ratio(worst),
+        FAIL_SAFE_FACTOR,
+        format!(
+            "largest tracking error after a single motor stops at t = {:.3} s over that of the conventional drive of the remaining lines (the figure is motor {}'s); meshes then in backlash: {}",
+            t.failure_time,
+            worst + 1,
+            failures
+                .iter()
+                .zip(bases)
+                .enumerate()
+                .map(|(k, (f, b))| format!(
+                    "motor {} fails: error {:.3e} rad (conventional drive of the other lines: {:.3e} rad), {} saturated updates, peak command {:.2} of the limit; in backlash: {}",
+                    k + 1, f.max_error, b.max_error, f.saturated, f.peak_torque_fraction, backlash_meshes(&t.meshes, f)
+                ))
+                .collect::<Vec<_>>()
+                .join("; ")
+        ),
+    )
+}
+
+/// Verdicts of the motor probes: structure matrix, accelerations, capacity.
+fn probe_verdicts(v: &Verification) -> Vec<Verdict> {
+    let mut out = Vec::new();
+    let mut verdict = |name: &str, pass: bool, figure: f64, bound: f64, detail: String| {
+        out.push(Verdict::new(name, pass, figure, bound, detail));
+    };
+    if let Some(s) = &v.structure {
+        verdict(
+            "structure matrix",
+            s.deviation <= 0.01,
+            s.deviation,
+            0.01,
+            "largest deviation of the measured A (held joints, motor probes) from the designed A, relative".into(),
+        );
+    }
+    if let Some(a) = &v.accel {
+        verdict(
+            "acceleration",
+            a.acceleration_error <= 0.01,
+            a.acceleration_error,
+            0.01,
+            format!(
+                "largest |measured - M_tot^-1 A xi| / |M_tot^-1 A xi| over the accel probes; capacity (smallest singular value of G) {:.3} measured, {:.3} theory, rad/s^2 per N m",
+                a.capacity_measured, a.capacity_theory
+            ),
+        );
+        if let Some(scaled) = &v.scaled {
+            let best = scaled.iter().map(|s| s.measured).fold(0.0, f64::max);
+            verdict(
+                "acceleration capacity",
+                a.capacity_measured >= best,
+                a.capacity_measured / best,
+                1.0,
+                format!(
+                    "measured capacity of the design / best of its scalings: {:.3} vs {} rad/s^2 per N m (theory {:.3} vs {})",
+                    a.capacity_measured,
+                    scaled
+                        .iter()
+                        .map(|s| format!("x{}: {:.3}", s.scale, s.measured))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    a.capacity_theory,
+                    scaled
+                        .iter()
+                        .map(|s| format!("{:.3}", s.theory))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            );
+        }
+    }
+    out
+}
+
+/// After a failure the RBR drive is a conventional one with backlash, plus the failed
+/// line's gears rattling in their backlash: its error may be up to this multiple of that of
+/// the conventional drive of the remaining lines.
+const FAIL_SAFE_FACTOR: f64 = 2.0;
