@@ -548,7 +548,7 @@ fn layout_rejects_skew_axes() {
     let (m, d, _) = mechanism_of("articulated-3dof");
     let (mut arm, q) = m.arm.clone().unwrap();
     arm.joints[1].origin.xyz[0] = 0.05;
-    let e = train::layout(&d, &arm, &q, &m.gears, &m.ratings).unwrap_err();
+    let e = train::layout(&d, &arm, &q, &m.gears, &m.ratings, &m.axis_tolerances).unwrap_err();
     assert!(
         e.message.contains("joints 1 and 2")
             && e.message.contains("neither parallel nor intersecting"),

@@ -48,7 +48,11 @@ fn later_stage_paths(stage: &str, text: &str) -> Vec<String> {
                 .take_while(|c| c.is_alphanumeric() || *c == '_')
                 .collect();
             if rank(&name).is_some_and(|r| r > own) {
-                found.push(format!("line {}: {stage} -> {name}: {}", n + 1, line.trim()));
+                found.push(format!(
+                    "line {}: {stage} -> {name}: {}",
+                    n + 1,
+                    line.trim()
+                ));
             }
         }
     }
@@ -72,7 +76,11 @@ fn no_stage_imports_a_later_stage() {
             bad.push(format!("{}: {b}", rel.display()));
         }
     }
-    assert!(bad.is_empty(), "imports of later stages:\n{}", bad.join("\n"));
+    assert!(
+        bad.is_empty(),
+        "imports of later stages:\n{}",
+        bad.join("\n")
+    );
 }
 
 #[test]

@@ -6,12 +6,16 @@
 //! child link's frame is the joint frame rotated by q about `axis`. Spatial vectors are
 //! `[angular; linear]` about the world origin, f64 throughout, SI units.
 
+mod axes;
 mod urdf;
 
+pub use axes::{AxisPair, AxisRelation, AxisTolerances, axis_pairs};
 use nalgebra::{
     DMatrix, Isometry3, Matrix3, Matrix6, Translation3, Unit, UnitQuaternion, Vector3, Vector6,
 };
-pub use urdf::{load_urdf, parse_urdf};
+pub use urdf::{
+    ArmReading, BeyondTip, ChainChoice, load_urdf, parse_urdf, parse_urdf_with, read_urdf,
+};
 
 /// Rigid-body inertia of a link: mass (kg), centre of mass in the link frame (m), and
 /// rotational inertia about the centre of mass in link-frame axes (kg m^2).
@@ -64,6 +68,42 @@ impl RigidInertia {
             ));
         }
         Ok(())
+    }
+}
+
+impl RigidInertia {
+    /// The valid rotational inertia nearest to this one (Frobenius norm, principal axes
+    /// kept): the principal moments projected onto the triangle inequality
+    /// `I_max <= I_1 + I_2` (the only one that can fail once sorted), then every moment at
+    /// least 1e-4 of the largest (or of `m (1 mm)^2` if all are zero) so that it is
+    /// positive definite.
+    pub fn nearest_valid_inertia(&self) -> Matrix3<f64> {
+        let sym = (self.inertia + self.inertia.transpose()) / 2.0;
+        let eig = sym.symmetric_eigen();
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+        let mut l = order.map(|i| eig.eigenvalues[i]);
+        let excess = l[2] - l[0] - l[1];
+        if excess > 0.0 {
+            l = [
+                l[0] + excess / 3.0,
+                l[1] + excess / 3.0,
+                l[2] - excess / 3.0,
+            ];
+        }
+        let largest = l.iter().fold(0.0f64, |a, &b| a.max(b));
+        let floor = if largest > 0.0 {
+            1e-4 * largest
+        } else {
+            self.mass * 1e-6
+        };
+        let mut d = Vector3::zeros();
+        for (k, &i) in order.iter().enumerate() {
+            d[i] = l[k].max(floor);
+        }
+        let v = eig.eigenvectors;
+        let m = v * Matrix3::from_diagonal(&d) * v.transpose();
+        (m + m.transpose()) / 2.0
     }
 }
 

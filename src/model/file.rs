@@ -1,6 +1,7 @@
 //! The model file as written (`models/<name>.toml`): its tables and fields with their
 //! defaults, before validation. Units: SI (kg m^2, N m, rad).
 
+use crate::arm::{AxisTolerances, BeyondTip};
 use crate::spec::GearSettings;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -38,8 +39,37 @@ pub struct PrimarySection {
     pub mass_matrix_scale: f64,
     /// URDF of the primary arm (path relative to the model file); M_p is computed from it.
     pub urdf: Option<PathBuf>,
-    /// Design posture, joint angles in rad (with `urdf`).
+    /// Design posture, joint angles in rad (with `urdf`), one per joint from base to tip.
     pub posture: Option<Vec<f64>>,
+    /// Base link of the arm (with `urdf`; default: the URDF's root link).
+    pub base: Option<String>,
+    /// Tip link of the arm (with `urdf`; default: the end of the unique chain of moving
+    /// joints below the base).
+    pub tip: Option<String>,
+    /// Links hanging off the chain behind a moving joint (past the tip, or beside the
+    /// chain): `lump` them into the body they hang from at their joints' zero position
+    /// (default), or `drop` them.
+    #[serde(default)]
+    pub beyond_tip: BeyondTip,
+    /// Replace an invalid link inertia (not positive definite, singular, or breaking the
+    /// triangle inequality) by the nearest valid one and report it (default false: an
+    /// error naming the link).
+    #[serde(default)]
+    pub repair_inertia: bool,
+    /// Angle tolerance of the axis classification, rad (default 1e-5).
+    #[serde(default = "default_angle_tolerance")]
+    pub axis_angle_tolerance: f64,
+    /// Distance tolerance of the axis classification, m (default 1e-6).
+    #[serde(default = "default_distance_tolerance")]
+    pub axis_distance_tolerance: f64,
+}
+
+fn default_angle_tolerance() -> f64 {
+    AxisTolerances::default().angle
+}
+
+fn default_distance_tolerance() -> f64 {
+    AxisTolerances::default().distance
 }
 
 fn one() -> f64 {
@@ -66,7 +96,7 @@ fn default_preload() -> f64 {
 }
 
 /// `[design]`: choices the designer may fix; the rest is chosen by rbr.
-#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct DesignSection {
     /// Structure label, e.g. `g^2s^2-7`; default: the best admissible one.
@@ -78,6 +108,14 @@ pub struct DesignSection {
     /// acceleration capacity (default true; false keeps the paper's rotor-only match).
     #[serde(default = "yes")]
     pub gear_match: bool,
+}
+
+/// A model without a `[design]` table gets every documented default (the same as an
+/// empty table).
+impl Default for DesignSection {
+    fn default() -> Self {
+        toml::from_str("").expect("every field of [design] has a default")
+    }
 }
 
 fn yes() -> bool {

@@ -3,7 +3,7 @@
 
 mod file;
 
-use crate::arm::{self, PrimaryArm};
+use crate::arm::{self, ArmReading, AxisTolerances, ChainChoice, PrimaryArm};
 use crate::error::{InputError, Result};
 use crate::spec::{GearSettings, MAX_DOF, MotorRating};
 pub use file::{DesignSection, FreeChoice, ModelFile, MotorsSection, PrimarySection};
@@ -21,6 +21,10 @@ pub struct Model {
     pub m_p: DMatrix<f64>,
     /// The primary arm and its design posture (rad), when the model names a URDF.
     pub arm: Option<(PrimaryArm, Vec<f64>)>,
+    /// What reading the URDF did (chain, merged bodies, repairs, warnings).
+    pub reading: Option<ArmReading>,
+    /// Tolerances of the axis classification of the gear-train layout.
+    pub axis_tolerances: AxisTolerances,
     /// Input-link inertias, kg m^2 (W's diagonal).
     pub input_inertia: Vec<f64>,
     /// Motor directions, +1 or -1.
@@ -77,18 +81,28 @@ pub fn parse_in(text: &str, base: &Path) -> Result<Model> {
     validate(file, base)
 }
 
+/// M_p, the arm at its posture (with `urdf`) and what reading the URDF did.
+type PrimaryParts = (
+    DMatrix<f64>,
+    Option<(PrimaryArm, Vec<f64>)>,
+    Option<ArmReading>,
+);
+
 /// M_p from the `[primary]` section: given directly, or from the URDF at the posture.
-fn primary_inertia(
-    p: &PrimarySection,
-    base: &Path,
-) -> Result<(DMatrix<f64>, Option<(PrimaryArm, Vec<f64>)>)> {
+fn primary_inertia(p: &PrimarySection, base: &Path) -> Result<PrimaryParts> {
     match (&p.mass_matrix, &p.urdf) {
         (Some(_), Some(_)) | (None, None) => Err(InputError::new("give either mass_matrix or urdf (with posture), not both or neither")
             .field("primary")
             .fix("M_p at the design posture as `mass_matrix`, or the primary arm as `urdf` and `posture`")),
         (Some(rows), None) => {
-            if p.posture.is_some() {
-                return Err(InputError::new("posture is only used with urdf").field("primary.posture"));
+            for (field, given) in [
+                ("posture", p.posture.is_some()),
+                ("base", p.base.is_some()),
+                ("tip", p.tip.is_some()),
+            ] {
+                if given {
+                    return Err(InputError::new(format!("{field} is only used with urdf")).field(format!("primary.{field}")));
+                }
             }
             let n = rows.len();
             if n == 0 || n > MAX_DOF {
@@ -106,16 +120,22 @@ fn primary_inertia(
             }
             let m = DMatrix::from_fn(n, n, |i, j| rows[i][j] * scale);
             check_mass_matrix(&m).map_err(|e| e.field("primary.mass_matrix"))?;
-            Ok((m, None))
+            Ok((m, None, None))
         }
         (None, Some(urdf)) => {
             let path = base.join(urdf);
-            let arm = arm::load_urdf(&path)?;
+            let choice = ChainChoice {
+                base: p.base.clone(),
+                tip: p.tip.clone(),
+                beyond_tip: p.beyond_tip,
+                repair_inertia: p.repair_inertia,
+            };
+            let (arm, reading) = arm::read_urdf(&path, &choice)?;
             let q = p.posture.clone().ok_or_else(|| {
                 InputError::new("a URDF arm needs its design posture").field("primary.posture").fix(format!("give {} joint angles in rad", arm.dof()))
             })?;
             if q.len() != arm.dof() {
-                return Err(InputError::new(format!("{} angles given for {} joints of {}", q.len(), arm.dof(), path.display()))
+                return Err(InputError::new(format!("{} angles given for {} joints of {} (`{}` to `{}`)", q.len(), arm.dof(), path.display(), reading.base, reading.tip))
                     .field("primary.posture")
                     .fix("one angle (rad) per revolute joint, base first"));
             }
@@ -124,7 +144,7 @@ fn primary_inertia(
             }
             let m = arm.mass_matrix(&q);
             check_mass_matrix(&m).map_err(|e| e.field("primary.urdf").in_file(&path))?;
-            Ok((m, Some((arm, q))))
+            Ok((m, Some((arm, q)), Some(reading)))
         }
     }
 }
@@ -140,7 +160,20 @@ fn toml_location(text: &str, span: Option<std::ops::Range<usize>>) -> String {
 }
 
 fn validate(file: ModelFile, base: &Path) -> Result<Model> {
-    let (m_p, arm) = primary_inertia(&file.primary, base)?;
+    let tolerances = AxisTolerances {
+        angle: file.primary.axis_angle_tolerance,
+        distance: file.primary.axis_distance_tolerance,
+    };
+    for (field, v) in [
+        ("axis_angle_tolerance", tolerances.angle),
+        ("axis_distance_tolerance", tolerances.distance),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(InputError::new(format!("{v} must be a positive number"))
+                .field(format!("primary.{field}")));
+        }
+    }
+    let (m_p, arm, reading) = primary_inertia(&file.primary, base)?;
     let n = m_p.nrows();
     let k = n + 1;
     let w = &file.motors.input_inertia;
@@ -241,6 +274,8 @@ fn validate(file: ModelFile, base: &Path) -> Result<Model> {
         name: file.name,
         m_p,
         arm,
+        reading,
+        axis_tolerances: tolerances,
         input_inertia: w.clone(),
         direction: d.iter().map(|&v| v as i8).collect(),
         structure,

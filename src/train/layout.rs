@@ -5,7 +5,7 @@
 //! distance is exact.
 
 use super::*;
-use crate::arm::{self, PrimaryArm};
+use crate::arm::{self, AxisPair, AxisRelation, AxisTolerances, PrimaryArm};
 use crate::design::Design;
 use crate::spec::{GearSettings, MotorRating};
 use crate::train::teeth::{self, Stage};
@@ -147,6 +147,7 @@ pub fn layout(
     posture: &[f64],
     settings: &GearSettings,
     ratings: &[MotorRating],
+    tolerances: &AxisTolerances,
 ) -> Result<GearTrain, LayoutError> {
     let n = primary.dof();
     let posed = primary.pose(posture);
@@ -219,7 +220,7 @@ pub fn layout(
                 .map(|m| 1.0 / m.ratio)
                 .product();
             let gamma = a[(j + 1, k)] / realized;
-            transfer = joint_stage(&mut b, line, j, transfer, gamma, k, n)?;
+            transfer = joint_stage(&mut b, line, j, transfer, gamma, k, n, tolerances)?;
         }
         b.gears[transfer].0.fixed = true;
         // The last gear is fixed to the line's last link.
@@ -354,6 +355,12 @@ fn pending_mesh(
 
 /// Stage from the transfer gear on joint j's axis to a new transfer gear on joint j+1's
 /// axis, carrier link j+1; returns the new gear. `gamma = A(j+1,k) / A(j,k)`.
+///
+/// By the axes' relation (see [`AxisPair`]): parallel axes get spur gears with idlers,
+/// intersecting axes a bevel pair with its apex at the intersection (any shaft angle), skew
+/// axes a bevel pair onto an intermediate shaft parallel to joint j+1's axis through the
+/// foot of the common normal on joint j's, then spur gears with idlers across the offset.
+#[allow(clippy::too_many_arguments)]
 fn joint_stage(
     b: &mut Builder,
     line: usize,
@@ -362,109 +369,280 @@ fn joint_stage(
     gamma: f64,
     k: usize,
     n: usize,
+    tol: &AxisTolerances,
 ) -> Result<usize, LayoutError> {
     assert!(j + 1 < n);
-    let (za, zb) = (b.posed.axes[j], b.posed.axes[j + 1]);
-    let (pa, pb) = (b.posed.points[j], b.posed.points[j + 1]);
-    let carrier = j + 1;
-    let cross = za.cross(&zb);
-    let name = format!("line{line}_j{}", j + 2);
-    if cross.norm() < 1e-9 {
-        // Parallel axes: one spur ratio stage, idlers to span the centre distance.
-        let d_vec = (pb - pa) - za * za.dot(&(pb - pa));
-        let d = d_vec.norm();
-        let same = za.dot(&zb) > 0.0;
-        let (stage, module, idlers) = spur_with_idlers(d, gamma, same, b.s).ok_or_else(|| {
-            err(format!(
-                "line {line}: ratio {gamma:.4} between the parallel axes of joints {} and {} ({:.1} mm apart) has no spur stage with at most {} idlers of {}..{} teeth and a standard module",
-                j + 1,
-                j + 2,
-                d * 1e3,
-                b.s.max_idlers,
-                b.s.teeth.min,
-                b.s.teeth.max
-            ))
-        })?;
-        let e = d_vec / d;
-        let off = axial_offset(k) + b.s.face_width_modules * module * 2.0;
-        let from_world = b.gears[from].1;
-        let wa = Wheel::spur(stage.driver, module, off);
-        b.gears[from].0.wheels.push(wa);
-        let mut prev = (from, b.gears[from].0.wheels.len() - 1);
-        let mut chain = Chain {
-            centre: from_world.translation.vector + za * off,
-            dir: e,
-            rot: frame_for_axis(&za),
-            radius: wa.pitch_radius(),
+    let axis = (b.posed.points[j], b.posed.axes[j]);
+    let mut from = from;
+    let mut axis = axis;
+    let mut gamma = gamma;
+    let mut off = axial_offset(k);
+    for used in 1.. {
+        let failed = match direct_stage(b, line, j, from, axis, gamma, off, tol) {
+            Ok(id) => return Ok(id),
+            Err(e) => e,
         };
-        for (i, &teeth) in idlers.iter().enumerate() {
-            let id = b.next_gear(
-                &mut chain,
-                line,
-                GearRole::Idler,
-                format!("line{line}_j{}_idler{}", j + 1, i + 1),
-                carrier,
-                vec![Wheel::spur(teeth, module, 0.0)],
-            );
-            pending_mesh(b, line, prev, (id, 0), carrier);
-            prev = (id, 0);
+        if used >= b.s.teeth.max_stages {
+            return Err(failed);
         }
-        chain.rot = frame_for_axis(&zb);
-        let id = b.next_gear(
-            &mut chain,
-            line,
-            GearRole::Transfer,
-            name,
-            j + 1,
-            vec![Wheel::spur(stage.driven, module, 0.0)],
-        );
-        let na = f64::from(b.gears[prev.0].0.wheels[prev.1].teeth);
-        let sign = if same { -1.0 } else { 1.0 };
-        b.add_mesh(
-            line,
-            prev,
-            (id, 0),
-            carrier,
-            sign * na / f64::from(stage.driven),
-        );
-        return Ok(id);
+        // One compound reduction on the carrier, then try again from its shaft.
+        let Some((id, shaft, rest)) = reduction(b, line, j, from, axis, gamma, tol) else {
+            return Err(failed);
+        };
+        (from, axis, gamma, off) = (id, shaft, rest, 0.0);
     }
-    // Intersecting axes at right angles: a bevel pair with its apex at the intersection.
-    let w0 = pb - pa;
-    let dist = w0.dot(&cross).abs() / cross.norm();
-    if dist > 1e-9 || za.dot(&zb).abs() > 1e-9 {
+    unreachable!("the loop returns")
+}
+
+/// A compound gear borne by the carrier (link j+1) on a shaft parallel to the `from` gear's
+/// axis, one spur stage away, taking the first stage of a multi-stage realization of
+/// |gamma|; the shaft is offset towards joint j+1's axis so that it keeps the relation of
+/// the two axes (parallel stays parallel, intersecting stays intersecting). Returns the
+/// gear, its shaft and the gamma left for the stage from it.
+fn reduction(
+    b: &mut Builder,
+    line: usize,
+    j: usize,
+    from: usize,
+    (pa, za): (Vector3<f64>, Vector3<f64>),
+    gamma: f64,
+    tol: &AxisTolerances,
+) -> Option<(usize, (Vector3<f64>, Vector3<f64>), f64)> {
+    let (pb, zb) = (b.posed.points[j + 1], b.posed.axes[j + 1]);
+    let pair = AxisPair::new(j, (pa, za), (pb, zb), tol);
+    let towards = match pair.relation {
+        AxisRelation::Parallel | AxisRelation::Skew => pair.foot_b - pair.foot_a,
+        AxisRelation::Intersecting => zb - za * za.dot(&zb),
+        AxisRelation::Coaxial => return None,
+    };
+    let e = towards.try_normalize(1e-12)?;
+    // The tooth search is thorough for reductions; a speed-up is a reduction reversed.
+    let speed_up = gamma.abs() < 1.0;
+    let target = if speed_up {
+        1.0 / gamma.abs()
+    } else {
+        gamma.abs()
+    };
+    let train = teeth::realize(target, &b.s.teeth).ok()?;
+    let first = *train.stages.first()?;
+    let st = if speed_up {
+        Stage {
+            driver: first.driven,
+            driven: first.driver,
+        }
+    } else {
+        first
+    };
+    let m = bevel_module(b.s);
+    let from_world = b.gears[from].1;
+    let off = b.s.face_width_modules * m * 2.0 * b.gears[from].0.wheels.len() as f64;
+    let wa = Wheel::spur(st.driver, m, off);
+    b.gears[from].0.wheels.push(wa);
+    let wheel_a = b.gears[from].0.wheels.len() - 1;
+    let mut chain = Chain {
+        centre: from_world.translation.vector + za * off,
+        dir: e,
+        rot: frame_for_axis(&za),
+        radius: wa.pitch_radius(),
+    };
+    let id = b.next_gear(
+        &mut chain,
+        line,
+        GearRole::Compound,
+        format!("line{line}_j{}_reduction{}", j + 1, wheel_a),
+        j + 1,
+        vec![Wheel::spur(st.driven, m, 0.0)],
+    );
+    pending_mesh(b, line, (from, wheel_a), (id, 0), j + 1);
+    let ratio = -f64::from(st.driver) / f64::from(st.driven);
+    Some((id, (chain.centre, za), gamma * ratio))
+}
+
+/// One stage from gear `from` on the line `(pa, za)` to a new transfer gear on joint j+1's
+/// axis (see [`joint_stage`]); Err, with the builder unchanged, if none realizes gamma.
+#[allow(clippy::too_many_arguments)]
+fn direct_stage(
+    b: &mut Builder,
+    line: usize,
+    j: usize,
+    from: usize,
+    (pa, za): (Vector3<f64>, Vector3<f64>),
+    gamma: f64,
+    off: f64,
+    tol: &AxisTolerances,
+) -> Result<usize, LayoutError> {
+    let (pb, zb) = (b.posed.points[j + 1], b.posed.axes[j + 1]);
+    let pair = AxisPair::new(j, (pa, za), (pb, zb), tol);
+    let name = format!("line{line}_j{}", j + 2);
+    let joints = format!("joints {} and {}", j + 1, j + 2);
+    match pair.relation {
+        AxisRelation::Parallel => {
+            spur_stage(b, line, j, from, off, (pa, za), (pb, zb), gamma, name)
+        }
+        AxisRelation::Coaxial => Err(err(format!(
+            "line {line}: the axes of {joints} are one line ({:.3e} rad, {:.3e} m apart); no gear stage joins coaxial joints",
+            pair.angle.min(PI - pair.angle),
+            pair.distance
+        ))),
+        AxisRelation::Intersecting => {
+            let stage = bevel_teeth(b, line, &joints, gamma)?;
+            // Kinematic ratio -s_a s_b N_a/N_b must have gamma's sign (ratio = 1/gamma).
+            let s_b = -gamma.signum();
+            let apex = if pair.perpendicular {
+                // Intersection o = pa + s za with (o - pb) parallel to zb.
+                let s = (pb - pa).dot(&(za - zb * zb.dot(&za))) / (1.0 - za.dot(&zb).powi(2));
+                pa + za * s
+            } else {
+                pair.foot_a
+            };
+            bevel_pair(
+                b,
+                line,
+                &joints,
+                from,
+                (apex, za),
+                (apex, zb),
+                stage,
+                s_b,
+                j + 1,
+                name,
+                GearRole::Transfer,
+                j + 1,
+            )
+        }
+        AxisRelation::Skew => {
+            // Intermediate shaft c: direction zb through the foot on a; the bevel pair a-c
+            // (1:1) takes either sign, the spur stage c-b the rest of gamma.
+            let module = bevel_module(b.s);
+            let teeth = b.s.teeth.min.max(20).min(b.s.teeth.max);
+            let stage = Stage {
+                driver: teeth,
+                driven: teeth,
+            };
+            let mut best: Option<(f64, f64)> = None;
+            for s_c in [1.0, -1.0] {
+                // Bevel kinematic ratio -s_c (1:1): the spur stage gets gamma_spur =
+                // gamma * ratio_bevel.
+                let gamma_spur = gamma * -s_c;
+                let d = pair.distance;
+                if let Some((st, m, idl)) = spur_with_idlers(d, gamma_spur, true, b.s) {
+                    let mass = m.powi(3)
+                        * (f64::from(st.driver).powi(2)
+                            + f64::from(st.driven).powi(2)
+                            + idl.iter().map(|&t| f64::from(t).powi(2)).sum::<f64>());
+                    if best.is_none_or(|(bm, _)| mass < bm) {
+                        best = Some((mass, s_c));
+                    }
+                }
+            }
+            let Some((_, s_c)) = best else {
+                return Err(err(format!(
+                    "line {line}: the skew axes of {joints} ({:.1} mm apart, {:.3} deg) need a spur stage of ratio {:.4} across the offset, and none with at most {} idlers of {}..{} teeth and a standard module fits",
+                    pair.distance * 1e3,
+                    pair.angle.to_degrees(),
+                    gamma.abs(),
+                    b.s.max_idlers,
+                    b.s.teeth.min,
+                    b.s.teeth.max
+                )));
+            };
+            let shaft = bevel_pair(
+                b,
+                line,
+                &joints,
+                from,
+                (pair.foot_a, za),
+                (pair.foot_a, zb),
+                stage,
+                s_c,
+                j + 1,
+                format!("line{line}_j{}_shaft", j + 2),
+                GearRole::Compound,
+                j + 1,
+            )?;
+            // The spur wheel beside the bevel wheel, away from the apex.
+            let off = s_c * b.s.face_width_modules * module * 1.5;
+            let c_point = b.gears[shaft].1.translation.vector;
+            spur_stage(
+                b,
+                line,
+                j,
+                shaft,
+                off,
+                (c_point, zb),
+                (pb, zb),
+                gamma * -s_c,
+                name,
+            )
+        }
+    }
+}
+
+/// Module of the bevel pairs: the first standard module of at least 1 mm.
+fn bevel_module(s: &GearSettings) -> f64 {
+    s.modules
+        .iter()
+        .copied()
+        .find(|&m| m >= 1e-3)
+        .unwrap_or(s.modules[0])
+}
+
+/// Teeth of a one-stage bevel pair of ratio |gamma|.
+fn bevel_teeth(b: &Builder, line: usize, joints: &str, gamma: f64) -> Result<Stage, LayoutError> {
+    teeth::single_stages(gamma.abs(), &b.s.teeth, 1)
+        .first()
+        .copied()
+        .ok_or_else(|| {
+            err(format!(
+                "line {line}: bevel ratio |{gamma:.4}| between {joints} needs more than one stage of {}..{} teeth",
+                b.s.teeth.min, b.s.teeth.max
+            ))
+        })
+}
+
+/// A bevel pair from gear `from` (axis `(o, za)`) to a new gear on axis `(o, zb)` with the
+/// apex at o, borne by `bearing`; returns the new gear. `s_b` = +1 puts the new wheel on
+/// the +zb side of the apex (shaft angle = the angle between za and zb), -1 on the other
+/// (the supplementary angle); the kinematic ratio is `-s_b N_a/N_b` (wheel a on the +za
+/// side). Pitch cones: `tan delta_a = sin S / (N_b/N_a + cos S)`, each wheel's centre at
+/// `r / tan delta` from the apex (for S = 90 degrees, wheel a's at r_b, b's at r_a).
+#[allow(clippy::too_many_arguments)]
+fn bevel_pair(
+    b: &mut Builder,
+    line: usize,
+    joints: &str,
+    from: usize,
+    (o, za): (Vector3<f64>, Vector3<f64>),
+    (ob, zb): (Vector3<f64>, Vector3<f64>),
+    stage: Stage,
+    s_b: f64,
+    carrier: usize,
+    name: String,
+    role: GearRole,
+    bearing: usize,
+) -> Result<usize, LayoutError> {
+    let module = bevel_module(b.s);
+    let (na, nb) = (f64::from(stage.driver), f64::from(stage.driven));
+    let (ra, rb) = (module * na / 2.0, module * nb / 2.0);
+    let s_a = 1.0;
+    // Shaft angle between the wheels' apex-outward directions s_a za and s_b zb.
+    let cos_s = (s_a * s_b * za.dot(&zb)).clamp(-1.0, 1.0);
+    let sin_s = za.cross(&zb).norm();
+    let shaft = cos_s.acos();
+    if !(shaft.to_degrees() >= 10.0 && shaft.to_degrees() <= 170.0) {
         return Err(err(format!(
-            "line {line}: the axes of joints {} and {} are neither parallel nor intersecting at right angles ({:.1} mm apart, {:.1} deg); rbr lays out spur and bevel pairs only",
-            j + 1,
-            j + 2,
-            dist * 1e3,
-            za.dot(&zb).clamp(-1.0, 1.0).acos().to_degrees()
+            "line {line}: the axes of {joints} meet at {:.2} deg; a bevel pair needs a shaft angle between 10 and 170 deg",
+            shaft.to_degrees()
         )));
     }
-    // Intersection point o = pa + s za with (o - pb) parallel to zb.
-    let s = (pb - pa).dot(&(za - zb * zb.dot(&za))) / (1.0 - za.dot(&zb).powi(2));
-    let o = pa + za * s;
-    let stage = teeth::single_stages(gamma.abs(), &b.s.teeth, 1).first().copied().ok_or_else(|| {
-        err(format!("line {line}: bevel ratio |{gamma:.4}| between joints {} and {} needs more than one stage of {}..{} teeth", j + 1, j + 2, b.s.teeth.min, b.s.teeth.max))
-    })?;
-    let module =
-        b.s.modules
-            .iter()
-            .copied()
-            .find(|&m| m >= 1e-3)
-            .unwrap_or(b.s.modules[0]);
-    let (ra, rb) = (
-        module * f64::from(stage.driver) / 2.0,
-        module * f64::from(stage.driven) / 2.0,
-    );
-    // Kinematic ratio -s_a s_b N_a/N_b must have gamma's sign (ratio = 1/gamma).
-    let s_a = 1.0;
-    let s_b = -gamma.signum() * s_a;
-    // Pitch circles touch: wheel a's centre lies r_b from the apex along its axis, wheel
-    // b's r_a along its own. (Lines sharing an axis pair share this place: the layout does
-    // not check collisions between lines.)
-    let ca = o + za * (s_a * rb);
-    let cb = o + zb * (s_b * ra);
+    // Centre distances from the apex along each axis: r_a / tan delta_a, r_b / tan delta_b.
+    let (da, db) = if cos_s.abs() < 1e-12 {
+        (rb, ra)
+    } else {
+        ((rb + ra * cos_s) / sin_s, (ra + rb * cos_s) / sin_s)
+    };
+    let ca = o + za * (s_a * da);
+    let cb = ob + zb * (s_b * db);
     let from_world = b.gears[from].1;
     let wa = Wheel {
         teeth: stage.driver,
@@ -477,9 +655,9 @@ fn joint_stage(
     let world = Isometry3::from_parts(Translation3::from(cb), frame_for_axis(&zb));
     let id = b.add_gear(
         line,
-        GearRole::Transfer,
+        role,
         name,
-        j + 1,
+        bearing,
         world,
         vec![Wheel {
             teeth: stage.driven,
@@ -493,7 +671,103 @@ fn joint_stage(
         (from, wheel_a),
         (id, 0),
         carrier,
-        -s_a * s_b * f64::from(stage.driver) / f64::from(stage.driven),
+        -s_a * s_b * na / nb,
+    );
+    Ok(id)
+}
+
+/// Spur gears with idlers from gear `from` (its axis the line `(pa, za)`) to a new
+/// transfer gear on the parallel axis `(pb, zb)` of joint j+1, borne by link j+1 (the
+/// carrier); the driving wheel sits `off` along za from the gear's frame. Returns the new
+/// gear.
+#[allow(clippy::too_many_arguments)]
+fn spur_stage(
+    b: &mut Builder,
+    line: usize,
+    j: usize,
+    from: usize,
+    off: f64,
+    (pa, za): (Vector3<f64>, Vector3<f64>),
+    (pb, zb): (Vector3<f64>, Vector3<f64>),
+    gamma: f64,
+    name: String,
+) -> Result<usize, LayoutError> {
+    let (carrier, bearing) = (j + 1, j + 1);
+    let joints = format!("joints {} and {}", j + 1, j + 2);
+    let d_vec = (pb - pa) - za * za.dot(&(pb - pa));
+    let d = d_vec.norm();
+    let same = za.dot(&zb) > 0.0;
+    let (stage, module, idlers) = spur_with_idlers(d, gamma, same, b.s).ok_or_else(|| {
+        err(format!(
+            "line {line}: ratio {gamma:.4} between the parallel axes of {joints} ({:.1} mm apart) has no spur stage with at most {} idlers of {}..{} teeth and a standard module",
+            d * 1e3,
+            b.s.max_idlers,
+            b.s.teeth.min,
+            b.s.teeth.max
+        ))
+    })?;
+    let e = d_vec / d;
+    let off = off + b.s.face_width_modules * module * 2.0;
+    let from_world = b.gears[from].1;
+    let wa = Wheel::spur(stage.driver, module, off);
+    b.gears[from].0.wheels.push(wa);
+    let mut prev = (from, b.gears[from].0.wheels.len() - 1);
+    let start = from_world.translation.vector + za * off;
+    let mut chain = Chain {
+        centre: start,
+        dir: e,
+        rot: frame_for_axis(&za),
+        radius: wa.pitch_radius(),
+    };
+    // Straight when the teeth span d exactly; otherwise bent at the first idler, the other
+    // idlers in line with the last gear (a triangle of sides L0, L_rest, d).
+    let ri = idlers.first().map_or(0.0, |&t| module * f64::from(t) / 2.0);
+    let rb = module * f64::from(stage.driven) / 2.0;
+    let l0 = wa.pitch_radius() + ri;
+    let l_rest = 2.0 * ri * idlers.len().saturating_sub(1) as f64 + ri + rb;
+    let bent = !idlers.is_empty() && (l0 + l_rest - d).abs() > 1e-9 * d;
+    let end = start + e * d;
+    for (i, &teeth) in idlers.iter().enumerate() {
+        if bent {
+            chain.dir = if i == 0 {
+                let cos = ((l0 * l0 + d * d - l_rest * l_rest) / (2.0 * l0 * d)).clamp(-1.0, 1.0);
+                let f = za.cross(&e).normalize();
+                e * cos + f * (1.0 - cos * cos).sqrt()
+            } else {
+                (end - chain.centre).normalize()
+            };
+        }
+        let id = b.next_gear(
+            &mut chain,
+            line,
+            GearRole::Idler,
+            format!("line{line}_j{}_idler{}", j + 1, i + 1),
+            carrier,
+            vec![Wheel::spur(teeth, module, 0.0)],
+        );
+        pending_mesh(b, line, prev, (id, 0), carrier);
+        prev = (id, 0);
+    }
+    if bent {
+        chain.dir = (end - chain.centre).normalize();
+    }
+    chain.rot = frame_for_axis(&zb);
+    let id = b.next_gear(
+        &mut chain,
+        line,
+        GearRole::Transfer,
+        name,
+        bearing,
+        vec![Wheel::spur(stage.driven, module, 0.0)],
+    );
+    let na = f64::from(b.gears[prev.0].0.wheels[prev.1].teeth);
+    let sign = if same { -1.0 } else { 1.0 };
+    b.add_mesh(
+        line,
+        prev,
+        (id, 0),
+        carrier,
+        sign * na / f64::from(stage.driven),
     );
     Ok(id)
 }
@@ -552,5 +826,65 @@ fn spur_with_idlers(
             }
         }
     }
+    if best.is_none() {
+        best = bent_spur_with_idlers(d, gamma, same_direction, s, &candidates);
+    }
     best.map(|(_, st, m, idlers)| (st, m, idlers))
+}
+
+/// Largest bend of an idler chain at its first idler, rad: keeps the chain's gears clear of
+/// each other.
+const MAX_BEND: f64 = std::f64::consts::FRAC_PI_3;
+
+/// When no straight chain spans `d` exactly: a chain bent at its first idler (the others in
+/// line with the driven gear), which spans any d with
+/// `|L0 - L_rest| < d < L0 + L_rest`, `L0 = r_a + r_i`, `L_rest = (2 i - 1) r_i + r_b`,
+/// the driving and driven gears clear of each other (`d >= r_a + r_b + 2 m`) and the bend
+/// at most [`MAX_BEND`]. Per module and stage the fewest idler teeth that reach; of all,
+/// the lightest. (mass, stage, module, idler teeth).
+fn bent_spur_with_idlers(
+    d: f64,
+    gamma: f64,
+    same_direction: bool,
+    s: &GearSettings,
+    candidates: &[Stage],
+) -> Option<(f64, Stage, f64, Vec<u32>)> {
+    let mut best: Option<(f64, Stage, f64, Vec<u32>)> = None;
+    for idlers in 1..=s.max_idlers {
+        let chain_sign =
+            if idlers % 2 == 0 { -1.0 } else { 1.0 } * if same_direction { 1.0 } else { -1.0 };
+        if chain_sign != gamma.signum() {
+            continue;
+        }
+        for &m in &s.modules {
+            for st in candidates {
+                let (ra, rb) = (
+                    m * f64::from(st.driver) / 2.0,
+                    m * f64::from(st.driven) / 2.0,
+                );
+                if d < ra + rb + 2.0 * m {
+                    continue;
+                }
+                let fits = |ni: u32| {
+                    let ri = m * f64::from(ni) / 2.0;
+                    let l0 = ra + ri;
+                    let l_rest = (2 * idlers - 1) as f64 * ri + rb;
+                    if !(d < l0 + l_rest && d > (l0 - l_rest).abs()) {
+                        return false;
+                    }
+                    let cos = (l0 * l0 + d * d - l_rest * l_rest) / (2.0 * l0 * d);
+                    cos.acos() <= MAX_BEND
+                };
+                let Some(ni) = (s.teeth.min..=s.teeth.max).find(|&ni| fits(ni)) else {
+                    continue;
+                };
+                let sq = |t: u32| f64::from(t).powi(2);
+                let mass = m.powi(3) * (sq(st.driver) + sq(st.driven) + idlers as f64 * sq(ni));
+                if best.as_ref().is_none_or(|b| mass < b.0) {
+                    best = Some((mass, *st, m, vec![ni; idlers]));
+                }
+            }
+        }
+    }
+    best
 }

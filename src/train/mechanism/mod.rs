@@ -51,7 +51,14 @@ impl Mechanism {
             .field("primary")
             .fix("describe the arm with `urdf` and `posture` in [primary]")
         })?;
-        let train = crate::train::layout(design, &arm, &posture, &model.gears, &model.ratings)
+        let train = crate::train::layout(
+            design,
+            &arm,
+            &posture,
+            &model.gears,
+            &model.ratings,
+            &model.axis_tolerances,
+        )
             .map_err(|e| InputError::new(e.message).in_file(&model.path).field("gears").fix("change the tooth limits, tolerance, modules or idler count in [gears], or the arm's geometry"))?;
         let arm = PrimaryArm {
             name: model.name.clone(),
