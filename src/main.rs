@@ -244,6 +244,15 @@ fn finish(
     }
 }
 
+/// Read a model; what its URDF was accepted with goes to stderr as warnings.
+fn load_model(path: &std::path::Path) -> Result<model::Model, InputError> {
+    let m = model::load(path)?;
+    for w in m.reading.iter().flat_map(|r| &r.warnings) {
+        eprintln!("warning: {w}");
+    }
+    Ok(m)
+}
+
 fn run(command: Command) -> Result<(), Failure> {
     match command {
         Command::Verify {
@@ -255,7 +264,7 @@ fn run(command: Command) -> Result<(), Failure> {
                 Some(p) => p,
                 None => default_model()?,
             };
-            let m = model::load(&path)?;
+            let m = load_model(&path)?;
             let d = design::design(&m)?;
             let book = logs.book(&m.name)?;
             let v = rbr::verify::verify(&m, &d, &progress(), book.as_ref());
@@ -333,7 +342,7 @@ fn run(command: Command) -> Result<(), Failure> {
             json,
             output,
         } => {
-            let m = model::load(&path)?;
+            let m = load_model(&path)?;
             let d = design::design(&m)?;
             let written = match &output {
                 Some(dir) => Some(rbr::cli::output::write_design(dir, &m, &d)?),

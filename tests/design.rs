@@ -375,6 +375,8 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
                 input_inertia: w.clone(),
                 direction: direction.clone(),
                 arm: None,
+                reading: None,
+                axis_tolerances: Default::default(),
                 structure: Some(p.label.clone()),
                 free: vec![],
                 gear_match: true,

@@ -39,7 +39,10 @@ pub fn write_design(dir: &Path, model: &Model, rotor_match: &Design) -> Result<W
             .in_file(&model.path)
             .field("gears")
     })?;
-    let mut tail = String::new();
+    let mut tail = report::primary_arm(model);
+    if !tail.is_empty() {
+        tail += "\n";
+    }
     if let Some(gm) = &gear_match {
         tail += &report::gear_match(gm);
         tail += "\n";

@@ -269,6 +269,48 @@ pub fn design(d: &Design) -> String {
     s
 }
 
+/// The primary arm as read: chain, merged bodies, repairs, warnings, and the relation of
+/// every pair of consecutive joint axes (angle, common-normal distance).
+pub fn primary_arm(model: &crate::model::Model) -> String {
+    let Some((arm, q)) = &model.arm else {
+        return String::new();
+    };
+    let mut s = String::from("Primary arm:\n");
+    if let Some(r) = &model.reading {
+        let _ = writeln!(
+            s,
+            "  chain from link `{}` to link `{}`: {} joints ({})",
+            r.base,
+            r.tip,
+            arm.dof(),
+            arm.joints
+                .iter()
+                .map(|j| format!("`{}`", j.name))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        for m in &r.merged {
+            let _ = writeln!(s, "  {m}");
+        }
+        for m in &r.repaired {
+            let _ = writeln!(s, "  inertia repaired: {m}");
+        }
+        for w in &r.warnings {
+            let _ = writeln!(s, "  warning: {w}");
+        }
+    }
+    let tol = &model.axis_tolerances;
+    let _ = writeln!(
+        s,
+        "  consecutive axes (tolerances {:.1e} rad, {:.1e} m):",
+        tol.angle, tol.distance
+    );
+    for pair in crate::arm::axis_pairs(arm, q, tol) {
+        let _ = writeln!(s, "    {}", pair.describe(arm));
+    }
+    s
+}
+
 /// The gear-aware match: the chosen scale of the first-stage ratios and the capacities.
 pub fn gear_match(gm: &crate::train::matching::GearMatch) -> String {
     let mut s = format!(

@@ -449,7 +449,11 @@ fn reduction(
         &mut chain,
         line,
         GearRole::Compound,
-        format!("line{line}_j{}_reduction{}", j + 1, wheel_a),
+        {
+            let prefix = format!("line{line}_j{}_reduction", j + 1);
+            let before = b.gears.iter().filter(|(g, _)| g.name.starts_with(&prefix)).count();
+            format!("{prefix}{}", before + 1)
+        },
         j + 1,
         vec![Wheel::spur(st.driven, m, 0.0)],
     );

@@ -35,6 +35,12 @@ pub struct GearMatch {
     pub rotor_match_capacity: f64,
     /// The scaled structure matrix `s A` (rows joints), N m on the joint per N m of motor.
     pub structure_matrix: Vec<Vec<f64>>,
+    /// The structure matrix of the laid-out train at `scale`, from its gear graph (the
+    /// realized teeth; rows joints).
+    pub train_structure_matrix: Vec<Vec<f64>>,
+    /// `M_tot` of the laid-out train at `scale` and the design posture: M_p plus every
+    /// secondary link, kg m^2 (rows joints).
+    pub total_inertia: Vec<Vec<f64>>,
     /// Coarse search: (s, capacity) for every scale whose train could be laid out.
     pub samples: Vec<(f64, f64)>,
 }
@@ -123,11 +129,17 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
         }
     }
     let scaled = scaled_design(d, best);
+    let mech = Mechanism::from_design(model, &scaled)?;
+    let q = &mech.posture;
+    let a = train::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
+    let m_tot = train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
     let gm = GearMatch {
         scale: best,
         capacity: best_capacity,
         rotor_match_capacity,
         structure_matrix: scaled.structure_matrix.clone(),
+        train_structure_matrix: design::rows(&a),
+        total_inertia: design::rows(&m_tot),
         samples,
     };
     Ok((scaled, gm))
