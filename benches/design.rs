@@ -52,6 +52,44 @@ fn design_layout_emit(c: &mut Criterion) {
     });
 }
 
+/// `rbr design MODEL -o DIR` on every shipped arm with a URDF (what the command runs: model
+/// read, design, gear-aware match with its layouts, the train checked, four files
+/// written), next to the design step alone of the same model as the baseline.
+fn arms(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rbr design -o");
+    group.sample_size(10);
+    for name in [
+        "chen-yao-3dof",
+        "planar-2dof",
+        "articulated-3dof",
+        "double-pendulum",
+        "so101-3dof",
+        "so101",
+        "ur5e-3dof",
+        "ur5e",
+    ] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(format!("{name}.toml"));
+        let model = rbr::model::load(&path).expect("shipped model");
+        group.bench_function(format!("{name}: design only (baseline)"), |b| {
+            b.iter(|| black_box(rbr::design::design(&model).expect("design")))
+        });
+        let dir = tempfile::tempdir().expect("temp dir");
+        let out = dir.path().join(name);
+        group.bench_function(format!("{name}: rbr design -o"), |b| {
+            b.iter(|| {
+                let model = rbr::model::load(&path).expect("shipped model");
+                let d = rbr::design::design(&model).expect("design");
+                black_box(rbr::cli::output::write_design(&out, &model, &d).expect("written"))
+                    .files
+                    .len()
+            })
+        });
+    }
+    group.finish();
+}
+
 fn simulation(c: &mut Criterion) {
     let model = rbr::model::load(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -128,6 +166,6 @@ fn simulation(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().without_plots().sample_size(20).measurement_time(std::time::Duration::from_secs(4));
-    targets = enumeration, design, design_layout_emit, simulation
+    targets = enumeration, design, design_layout_emit, arms, simulation
 }
 criterion_main!(benches);

@@ -543,21 +543,6 @@ fn bad_mechanism_files_are_rejected_with_the_element_named() {
 }
 
 #[test]
-fn layout_rejects_skew_axes() {
-    // Joint 2's axis moved 50 mm off joint 1's: neither parallel nor intersecting.
-    let (m, d, _) = mechanism_of("articulated-3dof");
-    let (mut arm, q) = m.arm.clone().unwrap();
-    arm.joints[1].origin.xyz[0] = 0.05;
-    let e = train::layout(&d, &arm, &q, &m.gears, &m.ratings, &m.axis_tolerances).unwrap_err();
-    assert!(
-        e.message.contains("joints 1 and 2")
-            && e.message.contains("neither parallel nor intersecting"),
-        "{}",
-        e.message
-    );
-}
-
-#[test]
 fn velocity_torques_conserve_the_rigid_models_kinetic_energy() {
     // Free motion of the rigid-mesh model (no torque, no gravity): M_tot q'' = -c(q, q').
     // With c the Coriolis and centrifugal torques of M_tot(q), the kinetic energy

@@ -72,38 +72,28 @@ impl RigidInertia {
 }
 
 impl RigidInertia {
-    /// The valid rotational inertia nearest to this one (Frobenius norm, principal axes
-    /// kept): the principal moments projected onto the triangle inequality
-    /// `I_max <= I_1 + I_2` (the only one that can fail once sorted), then every moment at
-    /// least 1e-4 of the largest (or of `m (1 mm)^2` if all are zero) so that it is
-    /// positive definite.
+    /// The valid rotational inertia nearest to this one, in the body's second moments of
+    /// mass: `S = tr(I)/2 E - I` (principal values `a = int x^2 dm` etc.) is a mass
+    /// distribution's exactly when S is positive semi-definite, which is positive
+    /// definiteness and the triangle inequality of I together. S's principal values are
+    /// clamped to at least 1e-6 of the largest (or `m (1 mm)^2` if none is positive), the
+    /// principal axes kept (the nearest such S in the Frobenius norm), and I rebuilt as
+    /// `tr(S) E - S`.
     pub fn nearest_valid_inertia(&self) -> Matrix3<f64> {
         let sym = (self.inertia + self.inertia.transpose()) / 2.0;
-        let eig = sym.symmetric_eigen();
-        let mut order = [0usize, 1, 2];
-        order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-        let mut l = order.map(|i| eig.eigenvalues[i]);
-        let excess = l[2] - l[0] - l[1];
-        if excess > 0.0 {
-            l = [
-                l[0] + excess / 3.0,
-                l[1] + excess / 3.0,
-                l[2] - excess / 3.0,
-            ];
-        }
-        let largest = l.iter().fold(0.0f64, |a, &b| a.max(b));
+        let second = Matrix3::identity() * (sym.trace() / 2.0) - sym;
+        let eig = second.symmetric_eigen();
+        let largest = eig.eigenvalues.max();
         let floor = if largest > 0.0 {
-            1e-4 * largest
+            1e-6 * largest
         } else {
             self.mass * 1e-6
         };
-        let mut d = Vector3::zeros();
-        for (k, &i) in order.iter().enumerate() {
-            d[i] = l[k].max(floor);
-        }
+        let d = eig.eigenvalues.map(|v| v.max(floor));
         let v = eig.eigenvectors;
-        let m = v * Matrix3::from_diagonal(&d) * v.transpose();
-        (m + m.transpose()) / 2.0
+        let s = v * Matrix3::from_diagonal(&d) * v.transpose();
+        let i = Matrix3::identity() * s.trace() - s;
+        (i + i.transpose()) / 2.0
     }
 }
 

@@ -451,7 +451,11 @@ fn reduction(
         GearRole::Compound,
         {
             let prefix = format!("line{line}_j{}_reduction", j + 1);
-            let before = b.gears.iter().filter(|(g, _)| g.name.starts_with(&prefix)).count();
+            let before = b
+                .gears
+                .iter()
+                .filter(|(g, _)| g.name.starts_with(&prefix))
+                .count();
             format!("{prefix}{}", before + 1)
         },
         j + 1,
