@@ -426,25 +426,34 @@ fn an_axis_pair_no_stage_handles_is_named() {
     let (arm0, q) = m.arm.clone().unwrap();
     // Axes 3 degrees apart, intersecting: no bevel pair at so small a shaft angle.
     let mut arm = arm0.clone();
-    let pairs = arm::axis_pairs(&arm, &q, &m.axis_tolerances);
     let tilt = std::f64::consts::FRAC_PI_2 - 3f64.to_radians();
-    arm.joints[1].origin.rpy[0] -= tilt * if pairs[0].angle > 0.0 { 1.0 } else { -1.0 };
+    arm.joints[1].origin.rpy[0] -= tilt;
     let pairs = arm::axis_pairs(&arm, &q, &m.axis_tolerances);
     let small = pairs[0].angle.min(std::f64::consts::PI - pairs[0].angle);
-    if small < 5f64.to_radians() {
-        let e = train::layout(&d, &arm, &q, &m.gears, &m.ratings, &m.axis_tolerances).unwrap_err();
-        assert!(
-            e.message.contains("joints 1 and 2") && e.message.contains("shaft angle"),
-            "{}",
-            e.message
-        );
-    } else {
-        // The tilt went the other way round: make it coaxial-adjacent instead.
-        panic!(
-            "tilt did not bring the axes within 5 degrees: {:.2} deg",
-            small.to_degrees()
-        );
-    }
+    assert!(small < 5f64.to_radians(), "{:.2} deg", small.to_degrees());
+    assert_eq!(pairs[0].relation, AxisRelation::Intersecting);
+    let e = train::layout(&d, &arm, &q, &m.gears, &m.ratings, &m.axis_tolerances).unwrap_err();
+    assert!(
+        e.message.contains("joints 1 and 2") && e.message.contains("shaft angle"),
+        "{}",
+        e.message
+    );
+    // Coaxial consecutive joints: no stage joins them.
+    let mut arm = arm0.clone();
+    arm.joints[1] = arm.joints[0].clone();
+    arm.joints[1].name = "copy".into();
+    arm.joints[1].origin = rbr::arm::Pose {
+        xyz: [0.0, 0.0, 0.1],
+        rpy: [0.0, 0.0, 0.0],
+    };
+    let pairs = arm::axis_pairs(&arm, &q, &m.axis_tolerances);
+    assert_eq!(pairs[0].relation, AxisRelation::Coaxial);
+    let e = train::layout(&d, &arm, &q, &m.gears, &m.ratings, &m.axis_tolerances).unwrap_err();
+    assert!(
+        e.message.contains("one line") && e.message.contains("joints 1 and 2"),
+        "{}",
+        e.message
+    );
 }
 
 #[test]

@@ -534,10 +534,7 @@ fn direct_stage(
                 let gamma_spur = gamma * -s_c;
                 let d = pair.distance;
                 if let Some((st, m, idl)) = spur_with_idlers(d, gamma_spur, true, b.s) {
-                    let mass = m.powi(3)
-                        * (f64::from(st.driver).powi(2)
-                            + f64::from(st.driven).powi(2)
-                            + idl.iter().map(|&t| f64::from(t).powi(2)).sum::<f64>());
+                    let mass = chain_mass(m, &st, idl.len(), idl.first().copied().unwrap_or(0));
                     if best.is_none_or(|(bm, _)| mass < bm) {
                         best = Some((mass, s_c));
                     }
@@ -800,9 +797,7 @@ fn spur_with_idlers(
     let candidates = teeth::single_stages(gamma.abs(), &s.teeth, usize::MAX);
     let mut best: Option<(f64, Stage, f64, Vec<u32>)> = None;
     for idlers in 0..=s.max_idlers {
-        let chain_sign =
-            if idlers % 2 == 0 { -1.0 } else { 1.0 } * if same_direction { 1.0 } else { -1.0 };
-        if chain_sign != gamma.signum() {
+        if !sign_fits(idlers, same_direction, gamma) {
             continue;
         }
         for &m in &s.modules {
@@ -822,12 +817,7 @@ fn spur_with_idlers(
                 if idlers > 0 && (ni < i64::from(s.teeth.min) || ni > i64::from(s.teeth.max)) {
                     continue;
                 }
-                // Mass of discs of width w m: proportional to m^3 (sum of N^2).
-                let sq = |t: i64| (t * t) as f64;
-                let mass = m.powi(3)
-                    * (sq(i64::from(st.driver))
-                        + sq(i64::from(st.driven))
-                        + idlers as f64 * sq(ni));
+                let mass = chain_mass(m, st, idlers, ni as u32);
                 if best.as_ref().is_none_or(|b| mass < b.0) {
                     best = Some((mass, *st, m, vec![ni as u32; idlers]));
                 }
@@ -838,6 +828,21 @@ fn spur_with_idlers(
         best = bent_spur_with_idlers(d, gamma, same_direction, s, &candidates);
     }
     best.map(|(_, st, m, idlers)| (st, m, idlers))
+}
+
+/// Whether an external chain with `idlers` idlers has gamma's sign: kinematic sign
+/// (-1)^(i+1), reversed for opposed axes.
+fn sign_fits(idlers: usize, same_direction: bool, gamma: f64) -> bool {
+    let chain_sign =
+        if idlers % 2 == 0 { -1.0 } else { 1.0 } * if same_direction { 1.0 } else { -1.0 };
+    chain_sign == gamma.signum()
+}
+
+/// Mass of a chain's discs of width proportional to the module: `m^3` times the sum of the
+/// squared teeth (a common factor left out).
+fn chain_mass(m: f64, st: &Stage, idlers: usize, idler_teeth: u32) -> f64 {
+    let sq = |t: u32| f64::from(t).powi(2);
+    m.powi(3) * (sq(st.driver) + sq(st.driven) + idlers as f64 * sq(idler_teeth))
 }
 
 /// Largest bend of an idler chain at its first idler, rad: keeps the chain's gears clear of
@@ -859,9 +864,7 @@ fn bent_spur_with_idlers(
 ) -> Option<(f64, Stage, f64, Vec<u32>)> {
     let mut best: Option<(f64, Stage, f64, Vec<u32>)> = None;
     for idlers in 1..=s.max_idlers {
-        let chain_sign =
-            if idlers % 2 == 0 { -1.0 } else { 1.0 } * if same_direction { 1.0 } else { -1.0 };
-        if chain_sign != gamma.signum() {
+        if !sign_fits(idlers, same_direction, gamma) {
             continue;
         }
         for &m in &s.modules {
@@ -886,8 +889,7 @@ fn bent_spur_with_idlers(
                 let Some(ni) = (s.teeth.min..=s.teeth.max).find(|&ni| fits(ni)) else {
                     continue;
                 };
-                let sq = |t: u32| f64::from(t).powi(2);
-                let mass = m.powi(3) * (sq(st.driver) + sq(st.driven) + idlers as f64 * sq(ni));
+                let mass = chain_mass(m, st, idlers, ni);
                 if best.as_ref().is_none_or(|b| mass < b.0) {
                     best = Some((mass, *st, m, vec![ni; idlers]));
                 }
