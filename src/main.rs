@@ -130,17 +130,18 @@ fn close_logs(
 ) -> Result<Option<String>, Failure> {
     let Some(book) = book else { return Ok(None) };
     let dir = book.dir().to_path_buf();
-    let (json, text) = match outcome {
+    let verdicts = |run: &str| match outcome {
         Ok(v) => (
-            serde_json::to_string_pretty(&v.verdicts).expect("serializable"),
-            report::verification(v),
+            serde_json::to_string_pretty(&rbr::verify::RunVerdicts::of(v, run))
+                .expect("serializable"),
+            report::run_verdicts(v, run),
         ),
         Err(e) => (
-            serde_json::json!({ "stopped": e }).to_string(),
-            format!("run stopped: {e}\n"),
+            serde_json::json!({ "run": run, "stopped": e }).to_string(),
+            format!("{run}: run stopped: {e}\n"),
         ),
     };
-    let written = book.finish(&json, &text).map_err(|e| {
+    let written = book.finish(&verdicts).map_err(|e| {
         Failure::Verdict(format!(
             "error: writing the run logs in {}: {e}",
             dir.display()

@@ -96,6 +96,8 @@ fn reversal_logs_decode_semantically_with_the_real_tools() {
         "fixed_gears": t.gears.iter().filter(|g| g.fixed).map(|g| &g.name).collect::<Vec<_>>(),
         "meshes": t.meshes.iter().map(|m| &m.name).collect::<Vec<_>>(),
         "motors": t.motors.iter().map(|m| &m.name).collect::<Vec<_>>(),
+        "mesh_lines": t.meshes.iter().map(|m| m.line).collect::<Vec<_>>(),
+        "run": "reversal",
         "backlash_free": true,
     });
     let expect_path = dir.path().join("expect.json");
@@ -180,10 +182,12 @@ fn a_diverging_run_leaves_complete_readable_logs() {
         })
         .unwrap_err();
     let written = book
-        .finish(
-            &serde_json::json!({ "stopped": err.to_string() }).to_string(),
-            "stopped",
-        )
+        .finish(&|run: &str| {
+            (
+                serde_json::json!({ "run": run, "stopped": err.to_string() }).to_string(),
+                "stopped".to_string(),
+            )
+        })
         .unwrap();
     let w = &written[0].1;
     assert!(w.samples > 0);
@@ -242,4 +246,23 @@ fn ctrl_c_stops_the_run_and_leaves_complete_logs() {
     assert!(summary.stats.expect("statistics").message_count > 10);
     assert!(run_dir.join("reversal.png").is_file());
     assert!(!run_dir.join("reversal.mcap.partial").exists());
+}
+
+#[test]
+fn each_run_log_gets_the_verdicts_drawn_from_that_run() {
+    let v = |runs: &[&str]| rbr::verify::Verdict {
+        name: "x".into(),
+        pass: true,
+        figure: 0.0,
+        bound: 0.0,
+        detail: String::new(),
+        runs: runs.iter().map(|r| r.to_string()).collect(),
+    };
+    let fail_safe = v(&["failure"]);
+    assert!(fail_safe.concerns("failure-motor2"));
+    assert!(!fail_safe.concerns("reversal"));
+    assert!(!fail_safe.concerns("failures"));
+    let ratio = v(&["reversal", "conventional"]);
+    assert!(ratio.concerns("reversal") && ratio.concerns("conventional"));
+    assert!(!ratio.concerns("accel-motor1"));
 }

@@ -477,6 +477,35 @@ pub fn verification(v: &crate::verify::Verification) -> String {
     s
 }
 
+/// What one run's log says: the run, its conditions and the verdicts drawn from it.
+pub fn run_verdicts(v: &crate::verify::Verification, run: &str) -> String {
+    let mut s = format!(
+        "{} ({}), run `{run}`\n\nconditions: dt {:.3e} s, controller bandwidth {:.1} Hz, lowest simulated mesh mode {:.1} Hz, backlash {:.1}-{:.1} um on every mesh, gravity on\n\n",
+        v.model,
+        v.label,
+        v.dt,
+        v.bandwidth,
+        v.simulated_modes.lowest,
+        v.backlash.0 * 1e6,
+        v.backlash.1 * 1e6
+    );
+    let own: Vec<_> = v.verdicts.iter().filter(|x| x.concerns(run)).collect();
+    if own.is_empty() {
+        s += "no verdict is drawn from this run alone\n";
+    }
+    for x in own {
+        s += &format!(
+            "{} {}: {:.4} (bound {:.4})\n  {}\n",
+            if x.pass { "PASS" } else { "FAIL" },
+            x.name,
+            x.figure,
+            x.bound,
+            x.detail
+        );
+    }
+    s
+}
+
 /// The run logs written: per run its files, samples and size.
 pub fn logs(written: &[(String, crate::logs::Written)]) -> String {
     let mut s = String::from(

@@ -60,6 +60,17 @@ impl Cdr {
         }
         self
     }
+    /// std_msgs/Float64MultiArray: one dimension labelled `label` (what the entries are,
+    /// with the unit), no offset, the data.
+    pub fn multi_array(&mut self, label: &str, data: &[f64]) -> &mut Self {
+        self.u32(1)
+            .string(label)
+            .u32(data.len() as u32)
+            .u32(data.len() as u32)
+            .u32(0)
+            .f64s(data)
+    }
+
     /// std_msgs/Header with a stamp of `t` seconds (simulation time from 0).
     pub fn header(&mut self, t: f64, frame_id: &str) -> &mut Self {
         let ns = (t * 1e9).round() as i64;
@@ -100,6 +111,23 @@ const TIME: (&str, &str) = ("builtin_interfaces/Time", "int32 sec\nuint32 nanose
 /// `std_msgs/msg/String`.
 pub fn string_schema() -> String {
     schema("string data\n", &[])
+}
+
+/// `std_msgs/msg/Float64MultiArray`.
+pub fn float64_multi_array_schema() -> String {
+    schema(
+        "std_msgs/MultiArrayLayout layout\nfloat64[] data\n",
+        &[
+            (
+                "std_msgs/MultiArrayLayout",
+                "std_msgs/MultiArrayDimension[] dim\nuint32 data_offset\n",
+            ),
+            (
+                "std_msgs/MultiArrayDimension",
+                "string label\nuint32 size\nuint32 stride\n",
+            ),
+        ],
+    )
 }
 
 /// `sensor_msgs/msg/JointState`.

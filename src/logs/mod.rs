@@ -65,14 +65,28 @@ pub struct Series {
 
 /// Channel ids of the MCAP file.
 struct Channels {
+    description: u16,
+    tf_static: u16,
     tf: u16,
+    /// Primary joints: angle, rate, resultant torque.
     joint_states: u16,
-    joint_command: u16,
+    /// Free gears: angle and rate relative to the bearing link, torque from meshes and motor.
+    gear_states: u16,
+    torque_command: u16,
     motor_command: u16,
     motor_applied: u16,
-    mesh_state: u16,
-    mesh_flank: u16,
+    /// Per transmission line: its meshes' force (N), deflection (m) and flank (+1, 0, -1).
+    line_meshes: Vec<LineMeshes>,
     verdicts: u16,
+}
+
+/// The mesh channels of one transmission line.
+struct LineMeshes {
+    /// Indices of the line's meshes in the train.
+    meshes: Vec<usize>,
+    force: u16,
+    deflection: u16,
+    flank: u16,
 }
 
 /// A moving frame of the mechanism, a primary joint or a free gear: the child link's pose
@@ -120,8 +134,8 @@ struct Names {
     frames: Vec<Frame>,
     /// `<gear>_joint` of every free gear, in the order of the gear frames.
     gear_joints: Vec<String>,
-    motors: Vec<String>,
-    meshes: Vec<String>,
+    /// The gear (train index) of every gear frame.
+    gear_of_frame: Vec<usize>,
 }
 
 /// The logs of one run being written.
@@ -135,6 +149,9 @@ pub struct RunLog {
     every: usize,
     updates: usize,
     series: Series,
+    /// Whether the robot description and static transforms are written (at the first
+    /// sample, so a forked run's file starts where its data does).
+    started: bool,
     #[cfg(feature = "rerun")]
     rrd: rrd::Recording,
 }
@@ -183,36 +200,133 @@ impl RunLog {
             .library(format!("rbr {}", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
             .map_err(io_err(&path))?;
-        let no_meta = BTreeMap::new();
-        let mut add = |schema: &str, text: String, topic: &str| -> std::io::Result<u16> {
+        let metadata = BTreeMap::from([
+            ("model".to_string(), mech.name.clone()),
+            ("structure".to_string(), mech.structure.clone()),
+            ("run".to_string(), run.to_string()),
+            (
+                "rbr_version".to_string(),
+                env!("CARGO_PKG_VERSION").to_string(),
+            ),
+            (
+                "time".to_string(),
+                "simulation time from the run's start; header stamps and log times in ns"
+                    .to_string(),
+            ),
+        ]);
+        w.write_metadata(&mcap::records::Metadata {
+            name: "rbr".into(),
+            metadata,
+        })
+        .map_err(io_err(&path))?;
+        let mut add = |schema: &str,
+                       text: String,
+                       topic: &str,
+                       meta: &[(&str, String)]|
+         -> std::io::Result<u16> {
             let s = w
                 .add_schema(schema, "ros2msg", text.as_bytes())
                 .map_err(io_err(&path))?;
-            w.add_channel(s, topic, "cdr", &no_meta)
-                .map_err(io_err(&path))
+            let meta: BTreeMap<String, String> = meta
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.clone()))
+                .collect();
+            w.add_channel(s, topic, "cdr", &meta).map_err(io_err(&path))
         };
         let js = "sensor_msgs/msg/JointState";
+        let fa = "std_msgs/msg/Float64MultiArray";
+        let names = |v: &mut dyn Iterator<Item = &str>| v.collect::<Vec<_>>().join(",");
+        let t = &mech.train;
+        let motor_names = names(&mut t.motors.iter().map(|m| m.name.as_str()));
+        let joint_names = names(&mut mech.arm.joints.iter().map(|j| j.name.as_str()));
+        let array = |unit: &str, names: &str| {
+            vec![("unit", unit.to_string()), ("names", names.to_string())]
+        };
+        let mut line_meshes = Vec::new();
+        let lines: std::collections::BTreeSet<usize> = t.meshes.iter().map(|m| m.line).collect();
         let description = add(
             "std_msgs/msg/String",
             cdr::string_schema(),
             "/robot_description",
+            &[],
         )?;
         let tf_static = add(
             "tf2_msgs/msg/TFMessage",
             cdr::tf_message_schema(),
             "/tf_static",
+            &[],
+        )?;
+        let tf = add(
+            "tf2_msgs/msg/TFMessage",
+            cdr::tf_message_schema(),
+            "/tf",
+            &[],
+        )?;
+        let joint_states = add(js, cdr::joint_state_schema(), "/joint_states", &[])?;
+        let gear_states = add(js, cdr::joint_state_schema(), "/gear_states", &[])?;
+        let torque_command = add(
+            fa,
+            cdr::float64_multi_array_schema(),
+            "/joints/torque_command_Nm",
+            &array("N m", &joint_names),
+        )?;
+        let motor_command = add(
+            fa,
+            cdr::float64_multi_array_schema(),
+            "/motors/command_Nm",
+            &array("N m", &motor_names),
+        )?;
+        let motor_applied = add(
+            fa,
+            cdr::float64_multi_array_schema(),
+            "/motors/applied_Nm",
+            &array("N m", &motor_names),
+        )?;
+        for line in lines {
+            let meshes: Vec<usize> = (0..t.meshes.len())
+                .filter(|&i| t.meshes[i].line == line)
+                .collect();
+            let mesh_names = names(&mut meshes.iter().map(|&i| t.meshes[i].name.as_str()));
+            let mut channel = |quantity: &str, unit: &str| {
+                add(
+                    fa,
+                    cdr::float64_multi_array_schema(),
+                    &format!(
+                        "/meshes{}/{quantity}",
+                        if line > 0 {
+                            format!("/line{line}")
+                        } else {
+                            String::new()
+                        }
+                    ),
+                    &array(unit, &mesh_names),
+                )
+            };
+            line_meshes.push(LineMeshes {
+                force: channel("force_N", "N")?,
+                deflection: channel("deflection_m", "m")?,
+                flank: channel("flank", "+1 positive, 0 in the backlash band, -1 negative")?,
+                meshes,
+            });
+        }
+        let verdicts = add(
+            "std_msgs/msg/String",
+            cdr::string_schema(),
+            "/verdicts",
+            &[],
         )?;
         let channels = Channels {
-            tf: add("tf2_msgs/msg/TFMessage", cdr::tf_message_schema(), "/tf")?,
-            joint_states: add(js, cdr::joint_state_schema(), "/joint_states")?,
-            joint_command: add(js, cdr::joint_state_schema(), "/joint_torque_command")?,
-            motor_command: add(js, cdr::joint_state_schema(), "/motors/command")?,
-            motor_applied: add(js, cdr::joint_state_schema(), "/motors/applied")?,
-            mesh_state: add(js, cdr::joint_state_schema(), "/meshes/state")?,
-            mesh_flank: add(js, cdr::joint_state_schema(), "/meshes/flank")?,
-            verdicts: add("std_msgs/msg/String", cdr::string_schema(), "/verdicts")?,
+            description,
+            tf_static,
+            tf,
+            joint_states,
+            gear_states,
+            torque_command,
+            motor_command,
+            motor_applied,
+            line_meshes,
+            verdicts,
         };
-        let t = &mech.train;
         let frames = moving_frames(mech);
         let names = Names {
             joints: mech.arm.joints.iter().map(|j| j.name.clone()).collect(),
@@ -220,11 +334,12 @@ impl RunLog {
                 .iter()
                 .map(|f| format!("{}_joint", f.child))
                 .collect(),
+            gear_of_frame: (0..t.gears.len())
+                .filter(|&g| world::gear_coordinate(mech, g).is_some())
+                .collect(),
             frames,
-            motors: t.motors.iter().map(|m| m.name.clone()).collect(),
-            meshes: t.meshes.iter().map(|m| m.name.clone()).collect(),
         };
-        let mut log = RunLog {
+        let log = RunLog {
             #[cfg(feature = "rerun")]
             rrd: rrd::Recording::create(
                 &base.with_extension("rrd"),
@@ -239,6 +354,7 @@ impl RunLog {
             sequence: 0,
             every: every.max(1),
             updates: 0,
+            started: false,
             series: Series {
                 joint_torque: vec![Vec::new(); mech.arm.dof()],
                 motor_torque: vec![Vec::new(); t.motors.len()],
@@ -247,10 +363,17 @@ impl RunLog {
             },
             names,
         };
+        Ok(log)
+    }
+
+    /// The robot description and the fixed gears' transforms, at time t.
+    fn start(&mut self, t: f64) -> std::io::Result<()> {
+        self.started = true;
+        let mech = &self.mech;
         let urdf = mech.to_urdf();
-        log.write(description, 0.0, Cdr::new().string(&urdf).finish())?;
         let links = &mech.arm.links;
-        let fixed: Vec<(&str, &str, Isometry3<f64>)> = t
+        let fixed: Vec<(&str, &str, Isometry3<f64>)> = mech
+            .train
             .gears
             .iter()
             .filter(|g| g.fixed)
@@ -262,8 +385,10 @@ impl RunLog {
                 )
             })
             .collect();
-        log.write(tf_static, 0.0, tf_message(0.0, &fixed))?;
-        Ok(log)
+        let tf_static = tf_message(t, &fixed);
+        let (d, s) = (self.channels.description, self.channels.tf_static);
+        self.write(d, t, Cdr::new().string(&urdf).finish())?;
+        self.write(s, t, tf_static)
     }
 
     fn write(&mut self, channel: u16, t: f64, data: Vec<u8>) -> std::io::Result<()> {
@@ -302,6 +427,12 @@ impl RunLog {
         let gear_frames = &frames[n..];
         let gear_pos: Vec<f64> = gear_frames.iter().map(|f| p[f.coordinate]).collect();
         let gear_vel: Vec<f64> = gear_frames.iter().map(|f| v[f.coordinate]).collect();
+        let gear_torque: Vec<f64> = self
+            .names
+            .gear_of_frame
+            .iter()
+            .map(|&g| gear_torque(mech, g, s))
+            .collect();
         let joint_state = |names: &[String], pos: &[f64], vel: &[f64], eff: &[f64]| {
             Cdr::new()
                 .header(t, "")
@@ -311,6 +442,7 @@ impl RunLog {
                 .f64s(eff)
                 .finish()
         };
+        let array = |label: &str, data: &[f64]| Cdr::new().multi_array(label, data).finish();
         let q: Vec<f64> = p.rows(0, n).iter().copied().collect();
         let qd: Vec<f64> = v.rows(0, n).iter().copied().collect();
         let tau: Vec<f64> = s.joint_torque.iter().copied().collect();
@@ -320,37 +452,35 @@ impl RunLog {
         let force: Vec<f64> = s.meshes.iter().map(|m| m.force).collect();
         let flank: Vec<f64> = s.meshes.iter().map(|m| flank_value(m.flank)).collect();
         let c = &self.channels;
-        let msgs = [
+        let mut msgs = vec![
             (c.tf, tf_message(t, &tf)),
             (
                 c.joint_states,
                 joint_state(&self.names.joints, &q, &qd, &tau),
             ),
             (
-                c.joint_states,
-                joint_state(&self.names.gear_joints, &gear_pos, &gear_vel, &[]),
+                c.gear_states,
+                joint_state(&self.names.gear_joints, &gear_pos, &gear_vel, &gear_torque),
             ),
             (
-                c.joint_command,
-                joint_state(&self.names.joints, &[], &[], &tau_cmd),
+                c.torque_command,
+                array("joint torque command, N m", &tau_cmd),
             ),
-            (
-                c.motor_command,
-                joint_state(&self.names.motors, &[], &[], &xi_cmd),
-            ),
+            (c.motor_command, array("motor torque command, N m", &xi_cmd)),
             (
                 c.motor_applied,
-                joint_state(&self.names.motors, &[], &[], s.motor_applied),
-            ),
-            (
-                c.mesh_state,
-                joint_state(&self.names.meshes, &delta, &[], &force),
-            ),
-            (
-                c.mesh_flank,
-                joint_state(&self.names.meshes, &flank, &[], &[]),
+                array("motor torque applied, N m", s.motor_applied),
             ),
         ];
+        for l in &c.line_meshes {
+            let pick = |v: &[f64]| l.meshes.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+            msgs.push((l.force, array("mesh force, N", &pick(&force))));
+            msgs.push((l.deflection, array("mesh deflection, m", &pick(&delta))));
+            msgs.push((l.flank, array("mesh flank, +1/0/-1", &pick(&flank))));
+        }
+        if !self.started {
+            self.start(t)?;
+        }
         for (ch, data) in msgs {
             self.write(ch, t, data)?;
         }
@@ -380,6 +510,9 @@ impl RunLog {
         title: &str,
     ) -> std::io::Result<Written> {
         let t_end = self.series.time.last().copied().unwrap_or(0.0);
+        if !self.started {
+            self.start(t_end)?;
+        }
         let ch = self.channels.verdicts;
         self.write(ch, t_end, Cdr::new().string(verdicts_json).finish())?;
         let mcap_path = self.base.with_extension("mcap");
@@ -406,6 +539,28 @@ impl RunLog {
             samples: self.series.time.len(),
         })
     }
+}
+
+/// Torque on gear g about its own axis, N m: from its meshes and, for a rotor, its motor.
+fn gear_torque(mech: &Mechanism, g: usize, s: &Sample) -> f64 {
+    let t = &mech.train;
+    let meshes: f64 = t
+        .meshes
+        .iter()
+        .zip(s.meshes)
+        .map(|(m, l)| {
+            (if m.a.0 == g { l.torque_a } else { 0.0 })
+                + (if m.b.0 == g { l.torque_b } else { 0.0 })
+        })
+        .sum();
+    let motor: f64 = t
+        .motors
+        .iter()
+        .zip(s.motor_applied)
+        .filter(|(m, _)| m.rotor == g)
+        .map(|(_, x)| x)
+        .sum();
+    meshes + motor
 }
 
 /// Contact flank as a number: +1 positive, 0 none, -1 negative.
@@ -498,12 +653,12 @@ impl LogBook {
         out
     }
 
-    /// Close every run's files with the verdicts (JSON and text); runs in name order.
-    /// Returns what was written, or every error met while logging.
+    /// Close every run's files with that run's verdicts (`verdicts(run)` gives the JSON
+    /// and the text); runs in name order. Returns what was written, or every error met
+    /// while logging.
     pub fn finish(
         self,
-        verdicts_json: &str,
-        verdicts_text: &str,
+        verdicts: &(dyn Fn(&str) -> (String, String) + Sync),
     ) -> Result<Vec<(String, Written)>, String> {
         let mut runs = self.runs.into_inner().expect("runs");
         runs.sort_by(|a, b| a.0.cmp(&b.0));
@@ -514,7 +669,8 @@ impl LogBook {
                 .map(|(name, log)| {
                     move || {
                         let title = format!("{} — {name}", log.mech.name);
-                        let w = log.finish(verdicts_json, verdicts_text, &title);
+                        let (json, text) = verdicts(&name);
+                        let w = log.finish(&json, &text, &title);
                         (name, w)
                     }
                 })

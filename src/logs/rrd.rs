@@ -3,13 +3,17 @@
 //!   transform over time and a rod from its joint to the next one;
 //!   `.../<gear>` every gear on its bearing link, its wheels as cylinders (pitch radius,
 //!   face width), green while all its meshes are in contact, red when one is in backlash;
-//! - `plots/joint_torque/<joint>` (N m), `plots/motor_command/<motor>`,
-//!   `plots/motor_applied/<motor>` (N m), `plots/mesh_force/<mesh>` (N),
-//!   `plots/mesh_flank/<mesh>` (+1, 0, -1): scalars over time;
-//! - `verdicts`: the verdicts as a text document.
+//! - `plots/joint_torque/<joint>` (N m), `plots/motor_torque/<motor>` (applied, N m) with
+//!   `<motor>_preload` and `<motor>_limit` (constant, in the motor's direction),
+//!   `plots/motor_command/<motor>` (N m), `plots/mesh_force/line<k>/<mesh>` (N) with
+//!   `line<k>/zero`, `plots/mesh_flank/<mesh>` (+1, 0, -1): scalars over time;
+//! - `verdicts`: the run's verdicts and conditions as a text document.
 //!
-//! Timeline `sim_time`: simulation time (s). The scalar series are sent as columns when
-//! the recording closes (also after a run that stopped early).
+//! Timeline `sim_time`: simulation time (s) from the run's start. The scalar series are
+//! sent as columns when the recording closes (also after a run that stopped early). The
+//! recording carries its blueprint, active on opening: the 3-D mechanism beside the
+//! verdicts, joint torques beside motor torques with their preload and limit, and one plot
+//! of mesh forces per transmission line with the zero line.
 
 use crate::sim::Sample;
 use crate::train::mechanism::Mechanism;
@@ -34,6 +38,8 @@ pub struct Recording {
     /// when the recording closes.
     times: Vec<f64>,
     series: Vec<(String, Vec<f64>)>,
+    /// Constant series (entity path, value) drawn over the recorded times.
+    constants: Vec<(String, f64)>,
     mech: Mechanism,
 }
 
@@ -51,8 +57,11 @@ impl Recording {
         moving: impl Iterator<Item = &'a str>,
     ) -> std::io::Result<Recording> {
         let partial = super::partial(path);
+        let lines: std::collections::BTreeSet<usize> =
+            mech.train.meshes.iter().map(|m| m.line).collect();
         let rec = RecordingStreamBuilder::new("rbr")
             .recording_name(format!("{}/{run}", mech.name))
+            .with_blueprint(blueprint(&lines))
             .save(&partial)
             .map_err(|e| std::io::Error::other(format!("{}: {e}", path.display())))?;
         let links = &mech.arm.links;
@@ -86,22 +95,40 @@ impl Recording {
             })
             .collect();
         let mut series = Vec::new();
-        let mut add =
-            |kind: &str, name: &str| series.push((format!("plots/{kind}/{name}"), Vec::new()));
         for j in &mech.arm.joints {
-            add("joint_torque", &j.name);
+            series.push((format!("plots/joint_torque/{}", j.name), Vec::new()));
         }
         for m in &t.motors {
-            add("motor_command", &m.name);
-            add("motor_applied", &m.name);
+            series.push((format!("plots/motor_command/{}", m.name), Vec::new()));
+            series.push((format!("plots/motor_torque/{}", m.name), Vec::new()));
         }
         for m in &t.meshes {
-            add("mesh_force", &m.name);
-            add("mesh_flank", &m.name);
+            series.push((
+                format!("plots/mesh_force/line{}/{}", m.line, m.name),
+                Vec::new(),
+            ));
+            series.push((format!("plots/mesh_flank/{}", m.name), Vec::new()));
+        }
+        // Constant lines: each motor's preload and limit in its direction, zero force.
+        let mut constants: Vec<(String, f64)> = Vec::new();
+        for m in &t.motors {
+            let d = f64::from(m.direction);
+            constants.push((
+                format!("plots/motor_torque/{}_preload", m.name),
+                d * m.preload,
+            ));
+            constants.push((
+                format!("plots/motor_torque/{}_limit", m.name),
+                d * m.torque_max,
+            ));
+        }
+        for line in &lines {
+            constants.push((format!("plots/mesh_force/line{line}/zero"), 0.0));
         }
         let r = Recording {
             times: Vec::new(),
             series,
+            constants,
             rec,
             path: path.to_path_buf(),
             link_paths,
@@ -201,7 +228,12 @@ impl Recording {
 
     /// Log the verdicts (text), flush, and move the file into place.
     pub fn finish(self, verdicts: &str) -> std::io::Result<PathBuf> {
-        for (path, values) in &self.series {
+        let constant: Vec<(String, Vec<f64>)> = self
+            .constants
+            .iter()
+            .map(|(p, v)| (p.clone(), vec![*v; self.times.len()]))
+            .collect();
+        for (path, values) in self.series.iter().chain(&constant) {
             let time = rerun::TimeColumn::new_duration_secs("sim_time", self.times.iter().copied());
             let columns = rerun::Scalars::new(values.iter().copied())
                 .columns_of_unit_batches()
@@ -224,6 +256,50 @@ impl Recording {
         std::fs::rename(super::partial(&self.path), &self.path)?;
         Ok(self.path)
     }
+}
+
+/// The layout a user sees on opening the recording: what the run claims — joint torques
+/// reverse, motor torques and mesh forces do not.
+fn blueprint(lines: &std::collections::BTreeSet<usize>) -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{
+        Blueprint, ContainerLike, Grid, Horizontal, Spatial3DView, TextDocumentView,
+        TimeSeriesView, Vertical,
+    };
+    let meshes: Vec<ContainerLike> = lines
+        .iter()
+        .map(|k| {
+            TimeSeriesView::new(format!("line {k}: mesh forces (N), zero line"))
+                .with_origin(format!("plots/mesh_force/line{k}"))
+                .into()
+        })
+        .collect();
+    Blueprint::new(
+        Vertical::new([
+            Horizontal::new([
+                Spatial3DView::new("mechanism")
+                    .with_origin("mechanism")
+                    .into(),
+                Vertical::new([
+                    TimeSeriesView::new("joint torques (N m)")
+                        .with_origin("plots/joint_torque")
+                        .into(),
+                    TimeSeriesView::new("motor torques (N m), preload and limit")
+                        .with_origin("plots/motor_torque")
+                        .into(),
+                ])
+                .into(),
+                TextDocumentView::new("verdicts and conditions of this run")
+                    .with_origin("verdicts")
+                    .into(),
+            ])
+            .with_column_shares([1.0, 1.4, 0.8])
+            .into(),
+            Grid::new(meshes).into(),
+        ])
+        .with_row_shares([3.0, 2.0]),
+    )
+    .with_auto_layout(false)
+    .with_auto_views(false)
 }
 
 fn transform(x: &Isometry3<f64>) -> rerun::Transform3D {

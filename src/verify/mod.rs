@@ -89,6 +89,44 @@ pub struct Verification {
     pub wall_time: f64,
 }
 
+/// What a run's own log says of it: the conditions shared by every run and the verdicts
+/// drawn from that run.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunVerdicts<'a> {
+    /// The run's name.
+    pub run: &'a str,
+    /// Model name.
+    pub model: &'a str,
+    /// Structure label.
+    pub structure: &'a str,
+    /// Time step, s.
+    pub dt: f64,
+    /// Controller bandwidth, Hz.
+    pub bandwidth: f64,
+    /// Backlash of every mesh, m (smallest, largest).
+    pub backlash: (f64, f64),
+    /// Mesh modes as simulated, Hz.
+    pub simulated_modes: &'a sim::Modes,
+    /// The verdicts drawn from this run.
+    pub verdicts: Vec<&'a Verdict>,
+}
+
+impl<'a> RunVerdicts<'a> {
+    /// The conditions and the verdicts of run `run` of a verification.
+    pub fn of(v: &'a Verification, run: &'a str) -> RunVerdicts<'a> {
+        RunVerdicts {
+            run,
+            model: &v.model,
+            structure: &v.label,
+            dt: v.dt,
+            bandwidth: v.bandwidth,
+            backlash: v.backlash,
+            simulated_modes: &v.simulated_modes,
+            verdicts: v.verdicts.iter().filter(|x| x.concerns(run)).collect(),
+        }
+    }
+}
+
 /// Error of a verification: bad input or a diverging run.
 #[derive(Debug)]
 pub enum VerifyError {

@@ -18,6 +18,38 @@ pub struct Verdict {
     pub bound: f64,
     /// What figure and bound mean, with units and the supporting numbers.
     pub detail: String,
+    /// The runs it is drawn from (run names, or the family of runs `failure`, `accel`,
+    /// `structure` for every `<family>-motor<k>`).
+    pub runs: Vec<String>,
+}
+
+impl Verdict {
+    /// Whether run `run` (a log's name, e.g. `failure-motor2`) is one this verdict is drawn
+    /// from.
+    pub fn concerns(&self, run: &str) -> bool {
+        self.runs.iter().any(|r| {
+            run == r
+                || run
+                    .strip_prefix(r.as_str())
+                    .is_some_and(|rest| rest.starts_with('-'))
+        })
+    }
+}
+
+/// The runs each verdict is drawn from, by its name.
+fn runs_of(name: &str) -> &'static [&'static str] {
+    match name {
+        "mesh modes above the bandwidth" => {
+            &["reversal", "conventional", "failure", "accel", "structure"]
+        }
+        "reversal uses the torque range" | "backlash-free" => &["reversal"],
+        "baseline loses contact" => &["conventional"],
+        "baseline error / RBR error" => &["reversal", "conventional"],
+        "fail-safe" => &["failure"],
+        "structure matrix" => &["structure"],
+        "acceleration" | "acceleration capacity" => &["accel"],
+        _ => &[],
+    }
 }
 
 fn list(names: &[String], counts: impl Fn(usize) -> bool) -> String {
@@ -45,6 +77,7 @@ impl Verdict {
             figure,
             bound,
             detail,
+            runs: runs_of(name).iter().map(|r| r.to_string()).collect(),
         }
     }
 }
