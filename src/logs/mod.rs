@@ -75,18 +75,11 @@ struct Channels {
     torque_command: u16,
     motor_command: u16,
     motor_applied: u16,
-    /// Per transmission line: its meshes' force (N), deflection (m) and flank (+1, 0, -1).
-    line_meshes: Vec<LineMeshes>,
+    /// Every mesh's force (N), deflection (m) and flank (+1, 0, -1).
+    mesh_force: u16,
+    mesh_deflection: u16,
+    mesh_flank: u16,
     verdicts: u16,
-}
-
-/// The mesh channels of one transmission line.
-struct LineMeshes {
-    /// Indices of the line's meshes in the train.
-    meshes: Vec<usize>,
-    force: u16,
-    deflection: u16,
-    flank: u16,
 }
 
 /// A moving frame of the mechanism, a primary joint or a free gear: the child link's pose
@@ -242,8 +235,6 @@ impl RunLog {
         let array = |unit: &str, names: &str| {
             vec![("unit", unit.to_string()), ("names", names.to_string())]
         };
-        let mut line_meshes = Vec::new();
-        let lines: std::collections::BTreeSet<usize> = t.meshes.iter().map(|m| m.line).collect();
         let description = add(
             "std_msgs/msg/String",
             cdr::string_schema(),
@@ -282,33 +273,27 @@ impl RunLog {
             "/motors/applied_Nm",
             &array("N m", &motor_names),
         )?;
-        for line in lines {
-            let meshes: Vec<usize> = (0..t.meshes.len())
-                .filter(|&i| t.meshes[i].line == line)
-                .collect();
-            let mesh_names = names(&mut meshes.iter().map(|&i| t.meshes[i].name.as_str()));
-            let mut channel = |quantity: &str, unit: &str| {
-                add(
-                    fa,
-                    cdr::float64_multi_array_schema(),
-                    &format!(
-                        "/meshes{}/{quantity}",
-                        if line > 0 {
-                            format!("/line{line}")
-                        } else {
-                            String::new()
-                        }
-                    ),
-                    &array(unit, &mesh_names),
-                )
-            };
-            line_meshes.push(LineMeshes {
-                force: channel("force_N", "N")?,
-                deflection: channel("deflection_m", "m")?,
-                flank: channel("flank", "+1 positive, 0 in the backlash band, -1 negative")?,
-                meshes,
-            });
-        }
+        // The meshes in train order, each named with its line in the channel metadata.
+        let mesh_names = names(&mut t.meshes.iter().map(|m| m.name.as_str()));
+        let mesh_lines = t
+            .meshes
+            .iter()
+            .map(|m| m.line.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
+        let mut mesh_channel = |quantity: &str, unit: &str| {
+            let mut meta = array(unit, &mesh_names);
+            meta.push(("lines", mesh_lines.clone()));
+            add(
+                fa,
+                cdr::float64_multi_array_schema(),
+                &format!("/meshes/{quantity}"),
+                &meta,
+            )
+        };
+        let mesh_force = mesh_channel("force_N", "N")?;
+        let mesh_deflection = mesh_channel("deflection_m", "m")?;
+        let mesh_flank = mesh_channel("flank", "+1 positive, 0 in the backlash band, -1 negative")?;
         let verdicts = add(
             "std_msgs/msg/String",
             cdr::string_schema(),
@@ -324,7 +309,9 @@ impl RunLog {
             torque_command,
             motor_command,
             motor_applied,
-            line_meshes,
+            mesh_force,
+            mesh_deflection,
+            mesh_flank,
             verdicts,
         };
         let frames = moving_frames(mech);
@@ -472,12 +459,9 @@ impl RunLog {
                 array("motor torque applied, N m", s.motor_applied),
             ),
         ];
-        for l in &c.line_meshes {
-            let pick = |v: &[f64]| l.meshes.iter().map(|&i| v[i]).collect::<Vec<f64>>();
-            msgs.push((l.force, array("mesh force, N", &pick(&force))));
-            msgs.push((l.deflection, array("mesh deflection, m", &pick(&delta))));
-            msgs.push((l.flank, array("mesh flank, +1/0/-1", &pick(&flank))));
-        }
+        msgs.push((c.mesh_force, array("mesh force, N", &force)));
+        msgs.push((c.mesh_deflection, array("mesh deflection, m", &delta)));
+        msgs.push((c.mesh_flank, array("mesh flank, +1/0/-1", &flank)));
         if !self.started {
             self.start(t)?;
         }

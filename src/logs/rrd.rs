@@ -61,8 +61,9 @@ impl Recording {
             mech.train.meshes.iter().map(|m| m.line).collect();
         let rec = RecordingStreamBuilder::new("rbr")
             .recording_name(format!("{}/{run}", mech.name))
-            .with_blueprint(blueprint(&lines))
             .save(&partial)
+            .map_err(|e| std::io::Error::other(format!("{}: {e}", path.display())))?;
+        send_blueprint(&rec, mech, &lines)
             .map_err(|e| std::io::Error::other(format!("{}: {e}", path.display())))?;
         let links = &mech.arm.links;
         let mut link_paths = vec![format!("mechanism/{}", links[0].name)];
@@ -258,12 +259,113 @@ impl Recording {
     }
 }
 
+/// Send the recording's blueprint, active on opening: [`blueprint`], its 3-D view's eye
+/// placed by [`eye`]. The Rust blueprint API has no setter for a 3-D view's eye, so the
+/// blueprint's messages are captured, the view's `EyeControls3D` property is logged into the
+/// same blueprint store, and all are sent with the activation command last.
+fn send_blueprint(
+    rec: &RecordingStream,
+    mech: &Mechanism,
+    lines: &std::collections::BTreeSet<usize>,
+) -> Result<(), String> {
+    use rerun::blueprint::{BlueprintActivation, ContainerLike, Spatial3DView};
+    use rerun::external::re_log_types::{LogMsg, StoreKind};
+    use rerun::external::re_sdk_types::blueprint::archetypes::EyeControls3D;
+    let view = ContainerLike::from(Spatial3DView::new("mechanism").with_origin("mechanism"));
+    let ContainerLike::View(v) = &view else {
+        unreachable!("a 3-D view")
+    };
+    let view_path = v.blueprint_path();
+    let e = |e: &dyn std::fmt::Display| e.to_string();
+    let (capture, storage) = RecordingStreamBuilder::new("rbr")
+        .memory()
+        .map_err(|x| e(&x))?;
+    blueprint(view, lines)
+        .send(&capture, BlueprintActivation::default())
+        .map_err(|x| e(&x))?;
+    capture.flush_blocking().map_err(|x| e(&x))?;
+    let mut messages = Vec::new();
+    let mut activation = None;
+    for msg in storage.take() {
+        match msg {
+            LogMsg::BlueprintActivationCommand(c) => activation = Some(c),
+            m if m.store_id().kind() == StoreKind::Blueprint => messages.push(m),
+            _ => {}
+        }
+    }
+    let activation = activation.expect("a blueprint ends with its activation");
+    let (position, target) = eye(mech);
+    let (props, props_storage) =
+        RecordingStreamBuilder::new(activation.blueprint_id.application_id().clone())
+            .recording_id(activation.blueprint_id.recording_id().clone())
+            .blueprint()
+            .memory()
+            .map_err(|x| e(&x))?;
+    props.set_time_sequence("blueprint", 0);
+    props
+        .log(
+            format!("{view_path}/EyeControls3D"),
+            &EyeControls3D::new()
+                .with_position(position)
+                .with_look_target(target)
+                .with_eye_up([0.0f32, 0.0, 1.0]),
+        )
+        .map_err(|x| e(&x))?;
+    props.flush_blocking().map_err(|x| e(&x))?;
+    messages.extend(
+        props_storage
+            .take()
+            .into_iter()
+            .filter(|m| matches!(m, LogMsg::ArrowMsg(..))),
+    );
+    rec.send_blueprint(messages, activation);
+    Ok(())
+}
+
+/// Where the 3-D view looks from and at, m: the centre of the mechanism's bounding box at
+/// the design posture (links and gears, wheels included), from 2.5 of its radius away,
+/// in front, to the side and above.
+fn eye(mech: &Mechanism) -> ([f32; 3], [f32; 3]) {
+    let posed = mech.arm.pose(&mech.posture);
+    let mut points: Vec<(nalgebra::Vector3<f64>, f64)> = posed
+        .link_poses
+        .iter()
+        .map(|x| (x.translation.vector, 0.0))
+        .collect();
+    for g in &mech.train.gears {
+        let x = posed.link_poses[g.bearing] * g.origin.isometry();
+        let r = g
+            .wheels
+            .iter()
+            .map(|w| w.pitch_radius())
+            .fold(0.0, f64::max);
+        points.push((x.translation.vector, r));
+    }
+    let lo = points
+        .iter()
+        .fold(nalgebra::Vector3::repeat(f64::INFINITY), |a, (p, r)| {
+            a.inf(&p.add_scalar(-r))
+        });
+    let hi = points
+        .iter()
+        .fold(nalgebra::Vector3::repeat(f64::NEG_INFINITY), |a, (p, r)| {
+            a.sup(&p.add_scalar(*r))
+        });
+    let centre = (lo + hi) / 2.0;
+    let radius = ((hi - lo).norm() / 2.0).max(0.05);
+    let from = centre + nalgebra::Vector3::new(1.0, -1.3, 0.8).normalize() * (2.5 * radius);
+    let f = |v: nalgebra::Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
+    (f(from), f(centre))
+}
+
 /// The layout a user sees on opening the recording: what the run claims — joint torques
-/// reverse, motor torques and mesh forces do not.
-fn blueprint(lines: &std::collections::BTreeSet<usize>) -> rerun::blueprint::Blueprint {
+/// reverse, motor torques and mesh forces do not. `mechanism` is the 3-D view.
+fn blueprint(
+    mechanism: rerun::blueprint::ContainerLike,
+    lines: &std::collections::BTreeSet<usize>,
+) -> rerun::blueprint::Blueprint {
     use rerun::blueprint::{
-        Blueprint, ContainerLike, Grid, Horizontal, Spatial3DView, TextDocumentView,
-        TimeSeriesView, Vertical,
+        Blueprint, ContainerLike, Grid, Horizontal, TextDocumentView, TimeSeriesView, Vertical,
     };
     let meshes: Vec<ContainerLike> = lines
         .iter()
@@ -276,9 +378,7 @@ fn blueprint(lines: &std::collections::BTreeSet<usize>) -> rerun::blueprint::Blu
     Blueprint::new(
         Vertical::new([
             Horizontal::new([
-                Spatial3DView::new("mechanism")
-                    .with_origin("mechanism")
-                    .into(),
+                mechanism,
                 Vertical::new([
                     TimeSeriesView::new("joint torques (N m)")
                         .with_origin("plots/joint_torque")

@@ -73,7 +73,7 @@ def main():
           f"every array field of every topic keeps its length ({len(field_lengths)} fields) {varying}")
     check(not empty, f"no array field is left empty {empty}")
     lines = sorted(set(expect["mesh_lines"]))
-    mesh_topics = [f"/meshes/line{k}/{q}" for k in lines for q in ["force_N", "deflection_m", "flank"]]
+    mesh_topics = [f"/meshes/{q}" for q in ["force_N", "deflection_m", "flank"]]
     for topic in [
         "/robot_description", "/tf_static", "/tf", "/joint_states", "/gear_states",
         "/joints/torque_command_Nm", "/motors/command_Nm", "/motors/applied_Nm", "/verdicts",
@@ -83,10 +83,11 @@ def main():
     for topic in mesh_topics + ["/motors/command_Nm", "/motors/applied_Nm"]:
         meta = channels[topic].metadata
         check("unit" in meta and "names" in meta, f"{topic} states its unit ({meta.get('unit')}) and names")
-    for k in lines:
-        names = channels[f"/meshes/line{k}/force_N"].metadata["names"].split(",")
-        want = [m for m, l in zip(expect["meshes"], expect["mesh_lines"]) if l == k]
-        check(names == want, f"line {k}'s mesh channels name its {len(want)} meshes")
+    for topic in mesh_topics:
+        meta = channels[topic].metadata
+        check(meta["names"].split(",") == expect["meshes"]
+              and [int(x) for x in meta["lines"].split(",")] == expect["mesh_lines"],
+              f"{topic} names its {len(expect['meshes'])} meshes and their lines")
     check("rbr" in file_meta and file_meta["rbr"].get("run") == expect["run"]
           and all(k in file_meta["rbr"] for k in ["model", "structure", "rbr_version"]),
           f"MCAP metadata names model, structure, run and version: {file_meta.get('rbr')}")
