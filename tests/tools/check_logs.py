@@ -180,6 +180,8 @@ def main():
               and views["TextDocument"] == 1 and views["TimeSeries"] == 2 + lines,
               f"the recording carries its blueprint: {views} (joint and motor torques, "
               f"mesh forces of each of {lines} lines)")
+        check("EyeControls3D:position" in full and "EyeControls3D:look_target" in full,
+              "the 3-D view's eye is set (framed to the whole arm)")
         check("/verdicts@TextDocument" in out, "the verdicts are a TextDocument")
         check(f"/{expect['links'][-1]}@Transform3D" in out, "the last link has a transform")
 
