@@ -25,8 +25,8 @@ use crate::train;
 use crate::train::mechanism::Mechanism;
 pub use scenarios::{Probes, Structure, Tracking, accel, reversal_trajectory, structure, tracking};
 use serde::Serialize;
-pub use verdicts::Verdict;
 use verdicts::verdicts;
+pub use verdicts::{REVERSALS_REQUIRED, Verdict, backlash_free};
 
 /// The scenarios `rbr simulate` runs one of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

@@ -86,7 +86,7 @@ impl Verdict {
 pub(super) fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
     let mut out = vec![mode_verdict(v, p)];
     if let Some(t) = &v.tracking {
-        out.extend(tracking_verdicts(v, t));
+        out.extend(tracking_verdicts(v, t, &preload_forces(&p.mech)));
     }
     out.extend(probe_verdicts(v));
     out
@@ -115,7 +115,7 @@ fn mode_verdict(v: &Verification, p: &Prepared) -> Verdict {
 
 /// Verdicts of the tracking runs: torque range, backlash-free, the conventional baseline,
 /// the error ratio and fail-safe.
-fn tracking_verdicts(v: &Verification, t: &Tracking) -> Vec<Verdict> {
+fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Verdict> {
     let mut out = Vec::new();
     let mut verdict = |name: &str, pass: bool, figure: f64, bound: f64, detail: String| {
         out.push(Verdict::new(name, pass, figure, bound, detail));
@@ -132,25 +132,10 @@ fn tracking_verdicts(v: &Verification, t: &Tracking) -> Vec<Verdict> {
                 t.trajectory.amplitude[0], t.trajectory.frequency, t.duration
             ),
         );
-        let events: usize =
-            r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
-        let fewest_reversals = r.torque_reversals.iter().copied().min().unwrap_or(0);
-        let min_force = r.min_force.iter().copied().fold(f64::INFINITY, f64::min);
-        verdict(
-            "backlash-free",
-            events == 0 && fewest_reversals >= 4,
-            events as f64,
-            0.0,
-            format!(
-                "contact losses + force reversals over {} meshes in reversal (joint torque reversals {:?}, at least 4 each; smallest mesh force {:.3} N; backlash {:.1}-{:.1} um; largest error {:.3e} rad)",
-                r.contact_losses.len(),
-                r.torque_reversals,
-                min_force,
-                v.backlash.0 * 1e6,
-                v.backlash.1 * 1e6,
-                r.max_error
-            ),
-        );
+        out.push(backlash_free(r, preload, &t.meshes, v.backlash));
+        let mut verdict = |name: &str, pass: bool, figure: f64, bound: f64, detail: String| {
+            out.push(Verdict::new(name, pass, figure, bound, detail));
+        };
         if let Some(c) = &t.conventional {
             let conv_losing = c.contact_losses.iter().filter(|&&x| x > 0).count();
             verdict(
@@ -182,6 +167,70 @@ fn tracking_verdicts(v: &Verification, t: &Tracking) -> Vec<Verdict> {
         }
     }
     out
+}
+
+/// Every torque reversal the backlash-free claim is tested against: each joint's torque
+/// must reverse at least this often in the run.
+pub const REVERSALS_REQUIRED: usize = 4;
+
+/// Backlash-free: no contact loss and no force reversal on any mesh, *and* every mesh
+/// loaded throughout (a mesh never loaded proves nothing), *and* each joint's torque
+/// reversing at least [`REVERSALS_REQUIRED`] times. The figure is the count of events; the
+/// detail reports the margin, the smallest mesh force over that mesh's force under the
+/// preload alone (`preload`, N, per mesh; 1 = the preload's own level).
+pub fn backlash_free(
+    r: &RunStats,
+    preload: &[f64],
+    meshes: &[String],
+    backlash: (f64, f64),
+) -> Verdict {
+    let events: usize =
+        r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
+    let fewest_reversals = r.torque_reversals.iter().copied().min().unwrap_or(0);
+    let unloaded: Vec<usize> = (0..r.min_force.len())
+        .filter(|&i| !(r.min_force[i].is_finite() && r.min_force[i] > 0.0))
+        .collect();
+    let min_force = r.min_force.iter().copied().fold(f64::INFINITY, f64::min);
+    let (worst, margin) = (0..r.min_force.len())
+        .filter(|&i| preload.get(i).is_some_and(|p| p.abs() > 0.0))
+        .map(|i| (i, r.min_force[i] / preload[i].abs()))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0, f64::NAN));
+    Verdict::new(
+        "backlash-free",
+        events == 0 && unloaded.is_empty() && fewest_reversals >= REVERSALS_REQUIRED,
+        events as f64,
+        0.0,
+        format!(
+            "contact losses + force reversals over {} meshes in reversal (joint torque reversals {:?}, at least {REVERSALS_REQUIRED} each; meshes never loaded: {}; smallest mesh force {:.3} N; smallest force / that mesh's force under the preload alone {:.2} ({}); backlash {:.1}-{:.1} um; largest error {:.3e} rad)",
+            r.contact_losses.len(),
+            r.torque_reversals,
+            list(meshes, |i| unloaded.contains(&i)),
+            min_force,
+            margin,
+            meshes.get(worst).map_or("-", |m| m.as_str()),
+            backlash.0 * 1e6,
+            backlash.1 * 1e6,
+            r.max_error
+        ),
+    )
+}
+
+/// Mesh forces (N) under the preload alone at rest: the null vector of the train's
+/// structure matrix, scaled so that the least-loaded motor is at its preload.
+fn preload_forces(mech: &crate::train::mechanism::Mechanism) -> Vec<f64> {
+    let t = &mech.train;
+    let a = crate::train::structure_matrix(&mech.arm, &mech.posture, t).expect("analysed train");
+    let direction: Vec<i8> = t.motors.iter().map(|m| m.direction).collect();
+    let xi0 = crate::design::null_vector(&a, &direction);
+    let scale = t
+        .motors
+        .iter()
+        .zip(xi0.iter())
+        .map(|(m, x)| m.preload / x.abs())
+        .fold(f64::INFINITY, f64::min);
+    let xi: Vec<f64> = xi0.iter().map(|x| x * scale).collect();
+    crate::sim::drive_train::static_mesh_forces(mech, &xi)
 }
 
 /// Fail-safe: the worst ratio of a failure's error to that of the conventional drive of
