@@ -257,6 +257,7 @@ fn each_run_log_gets_the_verdicts_drawn_from_that_run() {
         bound: 0.0,
         detail: String::new(),
         runs: runs.iter().map(|r| r.to_string()).collect(),
+        unit: "×".into(),
     };
     let fail_safe = v(&["failure"]);
     assert!(fail_safe.concerns("failure-motor2"));

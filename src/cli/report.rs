@@ -436,9 +436,27 @@ pub fn gear_train(
 
 /// The verdict table of a verification, then each verdict's detail.
 pub fn verification(v: &crate::verify::Verification) -> String {
-    let mut s = format!(
-        "{} ({}): simulated in rapier3d-f64, dt {:.3e} s, controller bandwidth {:.1} Hz\n\n",
-        v.model, v.label, v.dt, v.bandwidth
+    let mut s = format!("{} ({}): simulated in rapier3d-f64\n\n", v.model, v.label);
+    s += "Conditions (set for the runs, not findings):\n";
+    s += &format!(
+        "  time step {:.3e} s; controller bandwidth {:.1} Hz (PD, 5 kHz updates); gravity on\n",
+        v.dt, v.bandwidth
+    );
+    s += &format!(
+        "  mesh modes: geometric lowest {:.1} Hz, stiffest {:.0} Hz; simulated lowest {:.1} Hz, stiffest {:.0} Hz{}\n",
+        v.geometric_modes.lowest,
+        v.geometric_modes.stiffest,
+        v.simulated_modes.lowest,
+        v.simulated_modes.stiffest,
+        v.frequency_cap.map_or(String::new(), |c| format!(
+            " (each mesh's own frequency capped at {:.0} Hz)",
+            c / (2.0 * std::f64::consts::PI)
+        ))
+    );
+    s += &format!(
+        "  backlash {:.1}-{:.1} um on every mesh\n\n",
+        v.backlash.0 * 1e6,
+        v.backlash.1 * 1e6
     );
     let width = v
         .verdicts
@@ -448,16 +466,16 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         .unwrap_or(0)
         .max(7);
     s += &format!(
-        "{:<width$}  {:<4}  {:>12}  {:>12}\n",
+        "{:<width$}  {:<4}  {:>18}  {:>18}\n",
         "verdict", "", "figure", "bound"
     );
     for x in &v.verdicts {
         s += &format!(
-            "{:<width$}  {:<4}  {:>12.4e}  {:>12.4e}\n",
+            "{:<width$}  {:<4}  {:>18}  {:>18}\n",
             x.name,
             if x.pass { "PASS" } else { "FAIL" },
-            x.figure,
-            x.bound
+            quantity(x.figure, &x.unit),
+            quantity(x.bound, &x.unit)
         );
     }
     s += "\n";
@@ -475,6 +493,30 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         v.wall_time
     );
     s
+}
+
+/// A verdict's figure or bound in its unit, to sensible precision: ratios to 3 significant
+/// digits (`6.56 ×`), relative deviations in percent to 2 (`0.44 %`), counts as integers.
+fn quantity(x: f64, unit: &str) -> String {
+    match unit {
+        "%" => format!("{} %", significant(100.0 * x, 2)),
+        "events" | "meshes" => {
+            let n = x.round() as i64;
+            let one = if unit == "meshes" { "mesh" } else { "event" };
+            format!("{n} {}", if n == 1 { one } else { unit })
+        }
+        "of limit" => format!("{x:.2} of limit"),
+        _ => format!("{} {unit}", significant(x, 3)),
+    }
+}
+
+/// x to n significant digits (no exponent for the magnitudes verdicts have).
+fn significant(x: f64, n: i32) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let decimals = (n - 1 - x.abs().log10().floor() as i32).max(0) as usize;
+    format!("{x:.decimals$}")
 }
 
 /// What one run's log says: the run, its conditions and the verdicts drawn from it.

@@ -21,6 +21,9 @@ pub struct Verdict {
     /// The runs it is drawn from (run names, or the family of runs `failure`, `accel`,
     /// `structure` for every `<family>-motor<k>`).
     pub runs: Vec<String>,
+    /// What figure and bound count: `×` (a ratio), `%` (a relative deviation, figure and
+    /// bound as fractions), `of limit`, `events`, `meshes`.
+    pub unit: String,
 }
 
 impl Verdict {
@@ -33,6 +36,17 @@ impl Verdict {
                     .strip_prefix(r.as_str())
                     .is_some_and(|rest| rest.starts_with('-'))
         })
+    }
+}
+
+/// What each verdict's figure counts, by its name.
+fn unit_of(name: &str) -> &'static str {
+    match name {
+        "reversal uses the torque range" => "of limit",
+        "backlash-free" => "events",
+        "baseline loses contact" => "meshes",
+        "structure matrix" | "acceleration" => "%",
+        _ => "×",
     }
 }
 
@@ -78,6 +92,7 @@ impl Verdict {
             bound,
             detail,
             runs: runs_of(name).iter().map(|r| r.to_string()).collect(),
+            unit: unit_of(name).to_string(),
         }
     }
 }
