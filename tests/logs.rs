@@ -258,6 +258,7 @@ fn each_run_log_gets_the_verdicts_drawn_from_that_run() {
         detail: String::new(),
         runs: runs.iter().map(|r| r.to_string()).collect(),
         unit: "×".into(),
+        meshes: vec![],
     };
     let fail_safe = v(&["failure"]);
     assert!(fail_safe.concerns("failure-motor2"));

@@ -26,7 +26,7 @@ use crate::train::mechanism::Mechanism;
 pub use scenarios::{Probes, Structure, Tracking, accel, reversal_trajectory, structure, tracking};
 use serde::Serialize;
 use verdicts::verdicts;
-pub use verdicts::{REVERSALS_REQUIRED, Verdict, backlash_free};
+pub use verdicts::{MeshNames, REVERSALS_REQUIRED, Verdict, backlash_free};
 
 /// The scenarios `rbr simulate` runs one of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

@@ -78,6 +78,10 @@ pub struct Tracking {
     pub meshes: Vec<String>,
     /// Mesh names of the conventional train.
     pub conventional_meshes: Vec<String>,
+    /// Transmission line of each mesh of the RBR train.
+    pub mesh_lines: Vec<usize>,
+    /// Transmission line of each mesh of the conventional train.
+    pub conventional_mesh_lines: Vec<usize>,
 }
 
 /// Run `reversal` (forking at half-way into every single-motor `failure` if `failures`,
@@ -171,6 +175,8 @@ pub fn tracking(
             .iter()
             .map(|m| m.name.clone())
             .collect(),
+        mesh_lines: p.mech.train.meshes.iter().map(|m| m.line).collect(),
+        conventional_mesh_lines: conv_mech.train.meshes.iter().map(|m| m.line).collect(),
     })
 }
 

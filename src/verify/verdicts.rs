@@ -21,6 +21,9 @@ pub struct Verdict {
     /// The runs it is drawn from (run names, or the family of runs `failure`, `accel`,
     /// `structure` for every `<family>-motor<k>`).
     pub runs: Vec<String>,
+    /// Every mesh the verdict flags (losing contact, reversing force, in backlash, never
+    /// loaded), by name; the detail summarizes them per transmission line.
+    pub meshes: Vec<String>,
     /// What figure and bound count: `×` (a ratio), `%` (a relative deviation, figure and
     /// bound as fractions), `of limit`, `events`, `meshes`.
     pub unit: String,
@@ -66,21 +69,60 @@ fn runs_of(name: &str) -> &'static [&'static str] {
     }
 }
 
-fn list(names: &[String], counts: impl Fn(usize) -> bool) -> String {
-    let picked: Vec<&str> = (0..names.len())
-        .filter(|&i| counts(i))
-        .map(|i| names[i].as_str())
-        .collect();
-    if picked.is_empty() {
-        "none".into()
-    } else {
-        picked.join(", ")
-    }
+/// Meshes of a train: names and the transmission line of each.
+#[derive(Clone, Copy)]
+pub struct MeshNames<'a> {
+    /// Mesh names.
+    pub names: &'a [String],
+    /// Line of each mesh.
+    pub lines: &'a [usize],
 }
 
-/// Meshes that lost contact or reversed force in a run.
-fn backlash_meshes(names: &[String], s: &RunStats) -> String {
-    list(names, |i| s.contact_losses[i] + s.force_reversals[i] > 0)
+impl MeshNames<'_> {
+    /// The meshes with events, summarized per transmission line — `line k: c of n (most:
+    /// <mesh>, e)` — or `none`; and their names.
+    fn summary(&self, events: impl Fn(usize) -> usize) -> (String, Vec<String>) {
+        let flagged: Vec<usize> = (0..self.names.len()).filter(|&i| events(i) > 0).collect();
+        if flagged.is_empty() {
+            return ("none".into(), Vec::new());
+        }
+        let lines: std::collections::BTreeSet<usize> =
+            flagged.iter().map(|&i| self.lines[i]).collect();
+        let text = lines
+            .iter()
+            .map(|&line| {
+                let of_line: Vec<usize> = (0..self.names.len())
+                    .filter(|&i| self.lines[i] == line)
+                    .collect();
+                let hit: Vec<usize> = of_line
+                    .iter()
+                    .copied()
+                    .filter(|i| flagged.contains(i))
+                    .collect();
+                let most = *hit
+                    .iter()
+                    .max_by_key(|&&i| (events(i), std::cmp::Reverse(i)))
+                    .expect("one");
+                format!(
+                    "line {line}: {} of {} (most: {}, {})",
+                    hit.len(),
+                    of_line.len(),
+                    self.names[most],
+                    events(most)
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; ");
+        (
+            text,
+            flagged.iter().map(|&i| self.names[i].clone()).collect(),
+        )
+    }
+
+    /// Meshes that lost contact or reversed force in a run, per line.
+    fn backlash(&self, s: &RunStats) -> (String, Vec<String>) {
+        self.summary(|i| s.contact_losses[i] + s.force_reversals[i])
+    }
 }
 
 impl Verdict {
@@ -93,6 +135,7 @@ impl Verdict {
             detail,
             runs: runs_of(name).iter().map(|r| r.to_string()).collect(),
             unit: unit_of(name).to_string(),
+            meshes: Vec::new(),
         }
     }
 }
@@ -131,55 +174,56 @@ fn mode_verdict(v: &Verification, p: &Prepared) -> Verdict {
 /// Verdicts of the tracking runs: torque range, backlash-free, the conventional baseline,
 /// the error ratio and fail-safe.
 fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Verdict> {
-    let mut out = Vec::new();
-    let mut verdict = |name: &str, pass: bool, figure: f64, bound: f64, detail: String| {
-        out.push(Verdict::new(name, pass, figure, bound, detail));
+    let r = &t.reversal;
+    let mut out = vec![Verdict::new(
+        "reversal uses the torque range",
+        r.peak_torque_fraction >= 0.5,
+        r.peak_torque_fraction,
+        0.5,
+        format!(
+            "largest motor command / limit in reversal (amplitude {:.4} rad, {:?} Hz, {:.3} s)",
+            t.trajectory.amplitude[0], t.trajectory.frequency, t.duration
+        ),
+    )];
+    let meshes = MeshNames {
+        names: &t.meshes,
+        lines: &t.mesh_lines,
     };
-    {
-        let r = &t.reversal;
-        verdict(
-            "reversal uses the torque range",
-            r.peak_torque_fraction >= 0.5,
-            r.peak_torque_fraction,
-            0.5,
-            format!(
-                "largest motor command / limit in reversal (amplitude {:.4} rad, {:?} Hz, {:.3} s)",
-                t.trajectory.amplitude[0], t.trajectory.frequency, t.duration
-            ),
-        );
-        out.push(backlash_free(r, preload, &t.meshes, v.backlash));
-        let mut verdict = |name: &str, pass: bool, figure: f64, bound: f64, detail: String| {
-            out.push(Verdict::new(name, pass, figure, bound, detail));
-        };
-        if let Some(c) = &t.conventional {
-            let conv_losing = c.contact_losses.iter().filter(|&&x| x > 0).count();
-            verdict(
-                "baseline loses contact",
-                conv_losing > 0 && c.torque_reversals.iter().all(|&x| x > 0),
-                conv_losing as f64,
-                1.0,
-                format!(
-                    "meshes losing contact in conventional (line {} removed; joint torque reversals {:?}): {}",
-                    t.removed_line,
-                    c.torque_reversals,
-                    backlash_meshes(&t.conventional_meshes, c)
-                ),
-            );
-            let error_ratio = c.max_error / r.max_error;
-            verdict(
-                "baseline error / RBR error",
-                error_ratio >= 5.0,
-                error_ratio,
-                5.0,
-                format!(
-                    "largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
-                    c.max_error, r.max_error, c.rms_error, r.rms_error
-                ),
-            );
-            if let (Some(failures), Some(bases)) = (&t.failures, &t.failure_baselines) {
-                out.push(fail_safe(t, failures, bases));
-            }
-        }
+    out.push(backlash_free(r, preload, meshes, v.backlash));
+    let Some(c) = &t.conventional else {
+        return out;
+    };
+    let conv_losing = c.contact_losses.iter().filter(|&&x| x > 0).count();
+    let conventional = MeshNames {
+        names: &t.conventional_meshes,
+        lines: &t.conventional_mesh_lines,
+    };
+    let (losing, losing_names) = conventional.summary(|i| c.contact_losses[i]);
+    let mut baseline = Verdict::new(
+        "baseline loses contact",
+        conv_losing > 0 && c.torque_reversals.iter().all(|&x| x > 0),
+        conv_losing as f64,
+        1.0,
+        format!(
+            "meshes losing contact in conventional (line {} removed; joint torque reversals {:?}): {losing}",
+            t.removed_line, c.torque_reversals
+        ),
+    );
+    baseline.meshes = losing_names;
+    out.push(baseline);
+    let error_ratio = c.max_error / r.max_error;
+    out.push(Verdict::new(
+        "baseline error / RBR error",
+        error_ratio >= 5.0,
+        error_ratio,
+        5.0,
+        format!(
+            "largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
+            c.max_error, r.max_error, c.rms_error, r.rms_error
+        ),
+    ));
+    if let (Some(failures), Some(bases)) = (&t.failures, &t.failure_baselines) {
+        out.push(fail_safe(t, failures, bases));
     }
     out
 }
@@ -196,39 +240,41 @@ pub const REVERSALS_REQUIRED: usize = 4;
 pub fn backlash_free(
     r: &RunStats,
     preload: &[f64],
-    meshes: &[String],
+    meshes: MeshNames,
     backlash: (f64, f64),
 ) -> Verdict {
     let events: usize =
         r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
     let fewest_reversals = r.torque_reversals.iter().copied().min().unwrap_or(0);
-    let unloaded: Vec<usize> = (0..r.min_force.len())
-        .filter(|&i| !(r.min_force[i].is_finite() && r.min_force[i] > 0.0))
-        .collect();
+    let loaded = |i: usize| r.min_force[i].is_finite() && r.min_force[i] > 0.0;
+    let unloaded: Vec<usize> = (0..r.min_force.len()).filter(|&i| !loaded(i)).collect();
+    let (unloaded_text, unloaded_names) = meshes.summary(|i| usize::from(!loaded(i)));
+    let (events_text, event_names) = meshes.backlash(r);
     let min_force = r.min_force.iter().copied().fold(f64::INFINITY, f64::min);
     let (worst, margin) = (0..r.min_force.len())
         .filter(|&i| preload.get(i).is_some_and(|p| p.abs() > 0.0))
         .map(|i| (i, r.min_force[i] / preload[i].abs()))
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .unwrap_or((0, f64::NAN));
-    Verdict::new(
+    let mut v = Verdict::new(
         "backlash-free",
         events == 0 && unloaded.is_empty() && fewest_reversals >= REVERSALS_REQUIRED,
         events as f64,
         0.0,
         format!(
-            "contact losses + force reversals over {} meshes in reversal (joint torque reversals {:?}, at least {REVERSALS_REQUIRED} each; meshes never loaded: {}; smallest mesh force {:.3} N; smallest force / that mesh's force under the preload alone {:.2} ({}); backlash {:.1}-{:.1} um; largest error {:.3e} rad)",
+            "contact losses + force reversals over {} meshes in reversal: {events_text} (joint torque reversals {:?}, at least {REVERSALS_REQUIRED} each; meshes never loaded: {unloaded_text}; smallest mesh force {:.3} N; smallest force / that mesh's force under the preload alone {:.2} ({}); backlash {:.1}-{:.1} um; largest error {:.3e} rad)",
             r.contact_losses.len(),
             r.torque_reversals,
-            list(meshes, |i| unloaded.contains(&i)),
             min_force,
             margin,
-            meshes.get(worst).map_or("-", |m| m.as_str()),
+            meshes.names.get(worst).map_or("-", |m| m.as_str()),
             backlash.0 * 1e6,
             backlash.1 * 1e6,
             r.max_error
         ),
-    )
+    );
+    v.meshes = event_names.into_iter().chain(unloaded_names).collect();
+    v
 }
 
 /// Mesh forces (N) under the preload alone at rest: the null vector of the train's
@@ -251,11 +297,18 @@ fn preload_forces(mech: &crate::train::mechanism::Mechanism) -> Vec<f64> {
 /// Fail-safe: the worst ratio of a failure's error to that of the conventional drive of
 /// the lines that remain.
 fn fail_safe(t: &Tracking, failures: &[RunStats], bases: &[RunStats]) -> Verdict {
+    let meshes = MeshNames {
+        names: &t.meshes,
+        lines: &t.mesh_lines,
+    };
     let ratio = |k: usize| failures[k].max_error / bases[k].max_error;
     let worst = (0..failures.len())
         .max_by(|&x, &y| ratio(x).total_cmp(&ratio(y)))
         .expect("motors");
-    Verdict::new(
+    let mut in_backlash: Vec<String> = failures.iter().flat_map(|f| meshes.backlash(f).1).collect();
+    in_backlash.sort();
+    in_backlash.dedup();
+    let mut v = Verdict::new(
         "fail-safe",
         ratio(worst) <= FAIL_SAFE_FACTOR,
         ratio(worst),
@@ -270,12 +323,14 @@ fn fail_safe(t: &Tracking, failures: &[RunStats], bases: &[RunStats]) -> Verdict
                 .enumerate()
                 .map(|(k, (f, b))| format!(
                     "motor {} fails: error {:.3e} rad (conventional drive of the other lines: {:.3e} rad), {} saturated updates, peak command {:.2} of the limit; in backlash: {}",
-                    k + 1, f.max_error, b.max_error, f.saturated, f.peak_torque_fraction, backlash_meshes(&t.meshes, f)
+                    k + 1, f.max_error, b.max_error, f.saturated, f.peak_torque_fraction, meshes.backlash(f).0
                 ))
                 .collect::<Vec<_>>()
                 .join("; ")
         ),
-    )
+    );
+    v.meshes = in_backlash;
+    v
 }
 
 /// Verdicts of the motor probes: structure matrix, accelerations, capacity.
