@@ -19,7 +19,7 @@
 //!                 step 4 gear ratios  M_p = A W A^T, solution family   design/family.rs
 //!                 step 5 free choice  share ratios, log-centre         design/mod.rs
 //!  train        Model + Design                Mechanism                  train/
-//!                 step 6 gear train   teeth, layout on the arm         train/teeth.rs, layout.rs
+//!                 step 6 gear train   teeth, layout on the arm         train/teeth.rs, layout/
 //!                 graph analysis      structure matrix, M_tot          train/graph.rs, inertia.rs
 //!                 gear-aware match    one scale on the first stages    train/matching.rs
 //!                 mechanism file      URDF + rbr: elements, out/in     train/mechanism/
