@@ -129,8 +129,48 @@ struct Names {
     frames: Vec<Frame>,
     /// `<gear>_joint` of every free gear, in the order of the gear frames.
     gear_joints: Vec<String>,
-    /// The gear (train index) of every gear frame.
-    gear_of_frame: Vec<usize>,
+    /// What acts on the gear of every gear frame about its axis, found once per run.
+    gear_loads: Vec<GearLoads>,
+}
+
+/// The meshes and motor acting on one gear: `(mesh, gear is its side a)`, and the motor
+/// whose rotor it is.
+struct GearLoads {
+    meshes: Vec<(usize, bool)>,
+    motor: Option<usize>,
+}
+
+impl GearLoads {
+    fn of(mech: &Mechanism, g: usize) -> GearLoads {
+        let t = &mech.train;
+        GearLoads {
+            meshes: t
+                .meshes
+                .iter()
+                .enumerate()
+                .filter(|(_, m)| m.a.0 == g || m.b.0 == g)
+                .map(|(i, m)| (i, m.a.0 == g))
+                .collect(),
+            motor: t.motors.iter().position(|m| m.rotor == g),
+        }
+    }
+
+    /// Torque on the gear about its own axis, N m: from its meshes and, for a rotor, its
+    /// motor.
+    fn torque(&self, s: &Sample) -> f64 {
+        let meshes: f64 = self
+            .meshes
+            .iter()
+            .map(|&(i, a)| {
+                if a {
+                    s.meshes[i].torque_a
+                } else {
+                    s.meshes[i].torque_b
+                }
+            })
+            .sum();
+        meshes + self.motor.map_or(0.0, |k| s.motor_applied[k])
+    }
 }
 
 /// The logs of one run being written.
@@ -323,8 +363,9 @@ impl RunLog {
                 .iter()
                 .map(|f| format!("{}_joint", f.child))
                 .collect(),
-            gear_of_frame: (0..t.gears.len())
+            gear_loads: (0..t.gears.len())
                 .filter(|&g| world::gear_coordinate(mech, g).is_some())
+                .map(|g| GearLoads::of(mech, g))
                 .collect(),
             frames,
         };
@@ -416,12 +457,7 @@ impl RunLog {
         let gear_frames = &frames[n..];
         let gear_pos: Vec<f64> = gear_frames.iter().map(|f| p[f.coordinate]).collect();
         let gear_vel: Vec<f64> = gear_frames.iter().map(|f| v[f.coordinate]).collect();
-        let gear_torque: Vec<f64> = self
-            .names
-            .gear_of_frame
-            .iter()
-            .map(|&g| gear_torque(mech, g, s))
-            .collect();
+        let gear_torque: Vec<f64> = self.names.gear_loads.iter().map(|l| l.torque(s)).collect();
         let joint_state = |names: &[String], pos: &[f64], vel: &[f64], eff: &[f64]| {
             Cdr::new()
                 .header(t, "")
@@ -525,28 +561,6 @@ impl RunLog {
             samples: self.series.time.len(),
         })
     }
-}
-
-/// Torque on gear g about its own axis, N m: from its meshes and, for a rotor, its motor.
-fn gear_torque(mech: &Mechanism, g: usize, s: &Sample) -> f64 {
-    let t = &mech.train;
-    let meshes: f64 = t
-        .meshes
-        .iter()
-        .zip(s.meshes)
-        .map(|(m, l)| {
-            (if m.a.0 == g { l.torque_a } else { 0.0 })
-                + (if m.b.0 == g { l.torque_b } else { 0.0 })
-        })
-        .sum();
-    let motor: f64 = t
-        .motors
-        .iter()
-        .zip(s.motor_applied)
-        .filter(|(m, _)| m.rotor == g)
-        .map(|(_, x)| x)
-        .sum();
-    meshes + motor
 }
 
 /// Contact flank as a number: +1 positive, 0 none, -1 negative.

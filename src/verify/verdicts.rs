@@ -42,32 +42,61 @@ impl Verdict {
     }
 }
 
-/// What each verdict's figure counts, by its name.
-fn unit_of(name: &str) -> &'static str {
-    match name {
-        "reversal uses the torque range" => "of limit",
-        "backlash-free" => "events",
-        "baseline loses contact" => "meshes",
-        "structure matrix" | "acceleration" => "%",
-        _ => "×",
-    }
+/// What a verdict is: its name, what its figure counts and the runs it is drawn from.
+pub struct Kind {
+    /// Short name.
+    pub name: &'static str,
+    /// See [`Verdict::unit`].
+    pub unit: &'static str,
+    /// See [`Verdict::runs`].
+    pub runs: &'static [&'static str],
 }
 
-/// The runs each verdict is drawn from, by its name.
-fn runs_of(name: &str) -> &'static [&'static str] {
-    match name {
-        "mesh modes above the bandwidth" => {
-            &["reversal", "conventional", "failure", "accel", "structure"]
-        }
-        "reversal uses the torque range" | "backlash-free" => &["reversal"],
-        "baseline loses contact" => &["conventional"],
-        "baseline error / RBR error" => &["reversal", "conventional"],
-        "fail-safe" => &["failure"],
-        "structure matrix" => &["structure"],
-        "acceleration" | "acceleration capacity" => &["accel"],
-        _ => &[],
-    }
-}
+const MESH_MODES: Kind = Kind {
+    name: "mesh modes above the bandwidth",
+    unit: "×",
+    runs: &["reversal", "conventional", "failure", "accel", "structure"],
+};
+const TORQUE_RANGE: Kind = Kind {
+    name: "reversal uses the torque range",
+    unit: "of limit",
+    runs: &["reversal"],
+};
+const BACKLASH_FREE: Kind = Kind {
+    name: "backlash-free",
+    unit: "events",
+    runs: &["reversal"],
+};
+const BASELINE_LOSES_CONTACT: Kind = Kind {
+    name: "baseline loses contact",
+    unit: "meshes",
+    runs: &["conventional"],
+};
+const ERROR_RATIO: Kind = Kind {
+    name: "baseline error / RBR error",
+    unit: "×",
+    runs: &["reversal", "conventional"],
+};
+const FAIL_SAFE: Kind = Kind {
+    name: "fail-safe",
+    unit: "×",
+    runs: &["failure"],
+};
+const STRUCTURE_MATRIX: Kind = Kind {
+    name: "structure matrix",
+    unit: "%",
+    runs: &["structure"],
+};
+const ACCELERATION: Kind = Kind {
+    name: "acceleration",
+    unit: "%",
+    runs: &["accel"],
+};
+const CAPACITY: Kind = Kind {
+    name: "acceleration capacity",
+    unit: "×",
+    runs: &["accel"],
+};
 
 /// Meshes of a train: names and the transmission line of each.
 #[derive(Clone, Copy)]
@@ -126,15 +155,15 @@ impl MeshNames<'_> {
 }
 
 impl Verdict {
-    fn new(name: &str, pass: bool, figure: f64, bound: f64, detail: String) -> Verdict {
+    fn new(kind: &Kind, pass: bool, figure: f64, bound: f64, detail: String) -> Verdict {
         Verdict {
-            name: name.into(),
+            name: kind.name.into(),
             pass,
             figure,
             bound,
             detail,
-            runs: runs_of(name).iter().map(|r| r.to_string()).collect(),
-            unit: unit_of(name).to_string(),
+            runs: kind.runs.iter().map(|r| r.to_string()).collect(),
+            unit: kind.unit.to_string(),
             meshes: Vec::new(),
         }
     }
@@ -154,7 +183,7 @@ pub(super) fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
 fn mode_verdict(v: &Verification, p: &Prepared) -> Verdict {
     let ratio = v.simulated_modes.lowest / v.bandwidth;
     Verdict::new(
-        "mesh modes above the bandwidth",
+        &MESH_MODES,
         ratio >= p.conditions.mode_margin * (1.0 - 1e-9),
         ratio,
         p.conditions.mode_margin,
@@ -176,7 +205,7 @@ fn mode_verdict(v: &Verification, p: &Prepared) -> Verdict {
 fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Verdict> {
     let r = &t.reversal;
     let mut out = vec![Verdict::new(
-        "reversal uses the torque range",
+        &TORQUE_RANGE,
         r.peak_torque_fraction >= 0.5,
         r.peak_torque_fraction,
         0.5,
@@ -200,7 +229,7 @@ fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Ver
     };
     let (losing, losing_names) = conventional.summary(|i| c.contact_losses[i]);
     let mut baseline = Verdict::new(
-        "baseline loses contact",
+        &BASELINE_LOSES_CONTACT,
         conv_losing > 0 && c.torque_reversals.iter().all(|&x| x > 0),
         conv_losing as f64,
         1.0,
@@ -213,7 +242,7 @@ fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Ver
     out.push(baseline);
     let error_ratio = c.max_error / r.max_error;
     out.push(Verdict::new(
-        "baseline error / RBR error",
+        &ERROR_RATIO,
         error_ratio >= 5.0,
         error_ratio,
         5.0,
@@ -257,7 +286,7 @@ pub fn backlash_free(
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .unwrap_or((0, f64::NAN));
     let mut v = Verdict::new(
-        "backlash-free",
+        &BACKLASH_FREE,
         events == 0 && unloaded.is_empty() && fewest_reversals >= REVERSALS_REQUIRED,
         events as f64,
         0.0,
@@ -309,7 +338,7 @@ fn fail_safe(t: &Tracking, failures: &[RunStats], bases: &[RunStats]) -> Verdict
     in_backlash.sort();
     in_backlash.dedup();
     let mut v = Verdict::new(
-        "fail-safe",
+        &FAIL_SAFE,
         ratio(worst) <= FAIL_SAFE_FACTOR,
         ratio(worst),
         FAIL_SAFE_FACTOR,
@@ -336,12 +365,12 @@ fn fail_safe(t: &Tracking, failures: &[RunStats], bases: &[RunStats]) -> Verdict
 /// Verdicts of the motor probes: structure matrix, accelerations, capacity.
 fn probe_verdicts(v: &Verification) -> Vec<Verdict> {
     let mut out = Vec::new();
-    let mut verdict = |name: &str, pass: bool, figure: f64, bound: f64, detail: String| {
-        out.push(Verdict::new(name, pass, figure, bound, detail));
+    let mut verdict = |kind: &Kind, pass: bool, figure: f64, bound: f64, detail: String| {
+        out.push(Verdict::new(kind, pass, figure, bound, detail));
     };
     if let Some(s) = &v.structure {
         verdict(
-            "structure matrix",
+            &STRUCTURE_MATRIX,
             s.deviation <= 0.01,
             s.deviation,
             0.01,
@@ -350,7 +379,7 @@ fn probe_verdicts(v: &Verification) -> Vec<Verdict> {
     }
     if let Some(a) = &v.accel {
         verdict(
-            "acceleration",
+            &ACCELERATION,
             a.acceleration_error <= 0.01,
             a.acceleration_error,
             0.01,
@@ -362,7 +391,7 @@ fn probe_verdicts(v: &Verification) -> Vec<Verdict> {
         if let Some(scaled) = &v.scaled {
             let best = scaled.iter().map(|s| s.measured).fold(0.0, f64::max);
             verdict(
-                "acceleration capacity",
+                &CAPACITY,
                 a.capacity_measured >= best,
                 a.capacity_measured / best,
                 1.0,

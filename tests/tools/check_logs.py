@@ -72,7 +72,6 @@ def main():
     check(field_lengths and not varying,
           f"every array field of every topic keeps its length ({len(field_lengths)} fields) {varying}")
     check(not empty, f"no array field is left empty {empty}")
-    lines = sorted(set(expect["mesh_lines"]))
     mesh_topics = [f"/meshes/{q}" for q in ["force_N", "deflection_m", "flank"]]
     for topic in [
         "/robot_description", "/tf_static", "/tf", "/joint_states", "/gear_states",
