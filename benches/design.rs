@@ -129,7 +129,7 @@ fn simulation(c: &mut Criterion) {
     // Wall time per simulated second: a 10 ms slice of the reversal scenario (controller,
     // meshes, motors) at the prepared time step, to set against the bare steps above.
     let prepared = rbr::sim::Prepared::new(&mech, &rbr::sim::Conditions::default());
-    let (traj, _) = rbr::verify::reversal_trajectory(&prepared);
+    let traj = rbr::verify::reversal_plan(&prepared).trajectory;
     c.bench_function("reversal, 10 ms simulated, chen-yao-3dof", |b| {
         b.iter(|| {
             rbr::sim::track(

@@ -61,9 +61,15 @@ enum Command {
     Verify {
         /// Model file (TOML); default: the paper's 3-dof example, models/chen-yao-3dof.toml.
         model: Option<PathBuf>,
-        /// Print the verdicts as a JSON array (name, pass, figure, bound, detail).
+        /// Print the whole verification as JSON: conditions, every run's figures and the
+        /// verdicts (name, state, figure, bound, unit, detail, runs, meshes).
         #[arg(long)]
         json: bool,
+        /// Inject a fault into the plant (the controller is not told), repeatable: a
+        /// negative control. motor-direction:K (motor K pushes the other way), no-preload
+        /// (the null-space preload multiplier held at 0), backlash:X (every backlash xX).
+        #[arg(long, value_name = "FAULT")]
+        inject: Vec<String>,
         #[command(flatten)]
         logs: LogArgs,
     },
@@ -75,9 +81,12 @@ enum Command {
         /// The scenario to run.
         #[arg(long, value_enum)]
         scenario: rbr::verify::Scenario,
-        /// Print the verdicts as a JSON array.
+        /// Print what was measured and the verdicts as JSON (as `rbr verify --json`).
         #[arg(long)]
         json: bool,
+        /// Inject a fault into the plant, as for `rbr verify`.
+        #[arg(long, value_name = "FAULT")]
+        inject: Vec<String>,
         #[command(flatten)]
         logs: LogArgs,
     },
@@ -219,7 +228,7 @@ fn finish(
         }
     };
     if json {
-        print_json(&v.verdicts);
+        print_json(&v);
         if let Some(l) = &logs {
             eprint!("{l}");
         }
@@ -235,7 +244,7 @@ fn finish(
         let failed: Vec<&str> = v
             .verdicts
             .iter()
-            .filter(|x| !x.pass)
+            .filter(|x| x.fails())
             .map(|x| x.name.as_str())
             .collect();
         Err(Failure::Verdict(format!(
@@ -259,6 +268,7 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Verify {
             model: path,
             json,
+            inject,
             logs,
         } => {
             let path = match path {
@@ -266,9 +276,10 @@ fn run(command: Command) -> Result<(), Failure> {
                 None => default_model()?,
             };
             let m = load_model(&path)?;
+            let faults = rbr::cli::inject::faults(&inject, m.dof() + 1)?;
             let d = design::design(&m)?;
             let book = logs.book(&m.name)?;
-            let v = rbr::verify::verify(&m, &d, &progress(), book.as_ref());
+            let v = rbr::verify::verify(&m, &d, &faults, &progress(), book.as_ref());
             let v = match v {
                 Err(rbr::verify::VerifyError::Input(e)) => return Err(Failure::Input(e)),
                 Err(rbr::verify::VerifyError::Divergence(d)) => Err(format!("{d}")),
@@ -280,6 +291,7 @@ fn run(command: Command) -> Result<(), Failure> {
             mechanism,
             scenario,
             json,
+            inject,
             logs,
         } => {
             let file = if mechanism.is_dir() {
@@ -288,8 +300,9 @@ fn run(command: Command) -> Result<(), Failure> {
                 mechanism
             };
             let mech = rbr::train::mechanism::load(&file)?;
+            let faults = rbr::cli::inject::faults(&inject, mech.train.motors.len())?;
             let book = logs.book(&mech.name)?;
-            let v = rbr::verify::simulate(&mech, scenario, &progress(), book.as_ref())
+            let v = rbr::verify::simulate(&mech, scenario, &faults, &progress(), book.as_ref())
                 .map_err(|d| d.to_string());
             finish(v, book, json)
         }

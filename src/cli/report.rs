@@ -434,19 +434,40 @@ pub fn gear_train(
     s
 }
 
-/// The verdict table of a verification, then each verdict's detail.
-pub fn verification(v: &crate::verify::Verification) -> String {
-    let mut s = format!("{} ({}): simulated in rapier3d-f64\n\n", v.model, v.label);
-    s += "Conditions (set for the runs, not findings):\n";
+/// A verdict's state as the table shows it.
+fn state(x: &crate::verify::Verdict) -> &'static str {
+    match x.state {
+        crate::verify::State::Holds => "holds",
+        crate::verify::State::Fails => "FAILS",
+        crate::verify::State::NotApplicable => "n/a",
+    }
+}
+
+/// The conditions every run shares and how the reversal trajectory was chosen: set for the
+/// runs (derived from the mechanism), not findings.
+fn conditions(v: &crate::verify::Verification) -> String {
+    let mut s = String::from("Conditions (derived from the mechanism for the runs, not findings):
+");
     s += &format!(
-        "  time step {:.3e} s; controller bandwidth {:.1} Hz (PD, 5 kHz updates); gravity on\n",
-        v.dt, v.bandwidth
+        "  controller bandwidth {:.2} Hz ({}); PD, 5 kHz updates; gravity on
+",
+        v.bandwidth,
+        if v.bandwidth < crate::sim::Conditions::default().bandwidth * (1.0 - 1e-9) {
+            format!(
+                "lowest geometric mesh mode / {:.0}",
+                crate::sim::Conditions::default().mode_margin
+            )
+        } else {
+            "the most asked for".to_string()
+        }
     );
     s += &format!(
-        "  mesh modes: geometric lowest {:.1} Hz, stiffest {:.0} Hz; simulated lowest {:.1} Hz, stiffest {:.0} Hz{}\n",
+        "  mesh modes: geometric lowest {:.1} Hz, stiffest {:.0} Hz; simulated lowest {:.1} Hz ({} x the bandwidth), stiffest {:.0} Hz{}
+",
         v.geometric_modes.lowest,
         v.geometric_modes.stiffest,
         v.simulated_modes.lowest,
+        significant(v.simulated_modes.lowest / v.bandwidth, 3),
         v.simulated_modes.stiffest,
         v.frequency_cap.map_or(String::new(), |c| format!(
             " (each mesh's own frequency capped at {:.0} Hz)",
@@ -454,10 +475,67 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         ))
     );
     s += &format!(
-        "  backlash {:.1}-{:.1} um on every mesh\n\n",
+        "  time step {:.3e} s (1/20 of the stiffest simulated period); backlash {:.1}-{:.1} um on every mesh
+",
+        v.dt,
         v.backlash.0 * 1e6,
         v.backlash.1 * 1e6
     );
+    if let Some(r) = &v.reversal {
+        let list = |x: &[f64], digits: usize| {
+            x.iter()
+                .map(|a| format!("{a:.digits$}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        s += &format!(
+            "  reversal: amplitudes [{}] rad at [{}] Hz for {:.3} s; largest motor command {:.2} of its limit (rigid model; chosen at {:.2})
+",
+            list(&r.trajectory.amplitude, 4),
+            list(&r.trajectory.frequency, 2),
+            r.duration,
+            r.preview.peak_command,
+            crate::verify::REVERSAL_TORQUE
+        );
+        s += &format!(
+            "  gravity torque at the posture [{}] N m; joint torque reversals on the rigid model {:?} (at least {} each wanted)
+",
+            list(&r.gravity_torque, 3),
+            r.preview.torque_reversals,
+            crate::verify::REVERSALS_REQUIRED
+        );
+        if let Some(why) = &r.shortfall {
+            s += &format!("  the motors cannot reverse every joint's torque: {why}
+");
+        }
+    }
+    if v.faults.any() {
+        s += &format!("  INJECTED FAULT (plant changed, controller not told): {}
+", faults(&v.faults));
+    }
+    s
+}
+
+/// The injected faults in the words of `--inject`.
+pub fn faults(f: &crate::sim::Faults) -> String {
+    let mut parts = Vec::new();
+    if let Some(line) = f.reversed_line {
+        parts.push(format!("the motor of line {line} pushes the other way"));
+    }
+    if f.no_preload {
+        parts.push("no preload (null-space multiplier held at 0)".to_string());
+    }
+    if f.backlash_scale != 1.0 {
+        parts.push(format!("every backlash x{}", f.backlash_scale));
+    }
+    parts.join("; ")
+}
+
+/// The verdict table of a verification, then each verdict's detail.
+pub fn verification(v: &crate::verify::Verification) -> String {
+    let mut s = format!("{} ({}): simulated in rapier3d-f64\n\n", v.model, v.label);
+    s += &conditions(v);
+    s += "\n";
     let width = v
         .verdicts
         .iter()
@@ -466,14 +544,14 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         .unwrap_or(0)
         .max(7);
     s += &format!(
-        "{:<width$}  {:<4}  {:>18}  {:>18}\n",
+        "{:<width$}  {:<5}  {:>18}  {:>18}\n",
         "verdict", "", "figure", "bound"
     );
     for x in &v.verdicts {
         s += &format!(
-            "{:<width$}  {:<4}  {:>18}  {:>18}\n",
+            "{:<width$}  {:<5}  {:>18}  {:>18}\n",
             x.name,
-            if x.pass { "PASS" } else { "FAIL" },
+            state(x),
             quantity(x.figure, &x.unit),
             quantity(x.bound, &x.unit)
         );
@@ -481,15 +559,21 @@ pub fn verification(v: &crate::verify::Verification) -> String {
     s += "\n";
     for x in &v.verdicts {
         s += &format!("- {}: {}\n", x.name, x.detail);
+        if !x.reason.is_empty() {
+            s += &format!("  not applicable: {}\n", x.reason);
+        }
     }
     if let Some(gm) = &v.gear_match {
         s += "\n";
         s += &gear_match(gm);
     }
-    let passed = v.verdicts.iter().filter(|x| x.pass).count();
+    let count = |st| v.verdicts.iter().filter(|x| x.state == st).count();
     s += &format!(
-        "\n{passed} of {} verdicts hold ({:.1} s wall)\n",
+        "\n{} of {} verdicts hold, {} fail, {} not applicable ({:.1} s wall)\n",
+        count(crate::verify::State::Holds),
         v.verdicts.len(),
+        count(crate::verify::State::Fails),
+        count(crate::verify::State::NotApplicable),
         v.wall_time
     );
     s
@@ -537,13 +621,16 @@ pub fn run_verdicts(v: &crate::verify::Verification, run: &str) -> String {
     }
     for x in own {
         s += &format!(
-            "{} {}: {:.4} (bound {:.4})\n  {}\n",
-            if x.pass { "PASS" } else { "FAIL" },
+            "{} {}: {} (bound {})\n  {}\n",
+            state(x),
             x.name,
-            x.figure,
-            x.bound,
+            quantity(x.figure, &x.unit),
+            quantity(x.bound, &x.unit),
             x.detail
         );
+        if !x.reason.is_empty() {
+            s += &format!("  not applicable: {}\n", x.reason);
+        }
     }
     s
 }

@@ -226,6 +226,27 @@ pub fn design(model: &Model) -> Result<Design> {
     )
 }
 
+/// The design of the admissible structure ranked next after `d`'s (sparsest, motors
+/// nearest the base first; wrapping round to the first) that has a backlash-free
+/// inertia-matched solution for the model; None if no other structure has.
+pub fn next_ranked(model: &Model, d: &Design) -> Option<Design> {
+    let zeros = zero_elements(&model.m_p);
+    let ranked: Vec<StructurePattern> = structures::admissible(model.dof(), &zeros)
+        .into_iter()
+        .map(|(p, _)| p)
+        .collect();
+    let at = ranked.iter().position(|p| p.label == d.label).unwrap_or(0);
+    let free = Model {
+        free: Vec::new(),
+        ..model.clone()
+    };
+    ranked[at + 1..]
+        .iter()
+        .chain(&ranked[..at])
+        .filter(|p| p.label != d.label)
+        .find_map(|p| design_with(&free, p, &zeros).ok())
+}
+
 /// Seeded starting points with the signs of `combo` on the inner elements.
 fn start(
     im: &InertiaMatch,

@@ -43,6 +43,8 @@ pub(super) struct Controller {
     /// The torque command is held for this long (s); the feedforward is taken at the middle
     /// of the hold.
     pub(super) hold_lead: f64,
+    /// An injected fault: the null-space multiplier held at 0.
+    pub(super) no_preload: bool,
 }
 
 /// What the controller asks for at one update.
@@ -109,6 +111,7 @@ impl Controller {
             mesh_motor,
             rotor_coord,
             hold_lead: control_period / 2.0,
+            no_preload: c.faults.no_preload,
             a,
         }
     }
@@ -172,7 +175,7 @@ impl Controller {
         dt_update: f64,
         hold: f64,
     ) -> DVector<f64> {
-        if self.allocation == Allocation::Conventional {
+        if self.allocation == Allocation::Conventional || self.no_preload {
             return &self.pinv * tau;
         }
         // Each motor's preload, raised by what its line's gears take before each mesh.

@@ -104,16 +104,38 @@ pub struct MotorElement {
     pub torque_max: f64,
     /// One-way (RBR) or two-way (conventional).
     pub unidirectional: bool,
+    /// An injected fault: the motor pushes against its rated direction (it applies the
+    /// negative of what a sound one would).
+    pub reversed: bool,
 }
 
 impl MotorElement {
     /// Torque applied for a command (N m on the rotor about its axis, stator reacting).
     pub fn applied(&self, command: f64) -> f64 {
-        if self.unidirectional {
+        let sound = if self.unidirectional {
             self.direction * (self.direction * command).clamp(0.0, self.torque_max)
         } else {
             command.clamp(-self.torque_max, self.torque_max)
-        }
+        };
+        if self.reversed { -sound } else { sound }
+    }
+
+    /// The motors of a mechanism's train as the plant has them under `faults`.
+    pub fn of_train(
+        train: &crate::train::GearTrain,
+        unidirectional: bool,
+        faults: &crate::sim::Faults,
+    ) -> Vec<MotorElement> {
+        train
+            .motors
+            .iter()
+            .map(|m| MotorElement {
+                direction: f64::from(m.direction),
+                torque_max: m.torque_max,
+                unidirectional,
+                reversed: faults.reversed_line == Some(m.line),
+            })
+            .collect()
     }
 }
 

@@ -22,7 +22,9 @@ mod trajectory;
 pub mod world;
 
 pub use controller::Allocation;
-pub use prepare::{Conditions, Modes, Prepared, conventional, mesh_modes, without_motor};
+pub use prepare::{Conditions, Faults, Modes, Prepared, conventional, mesh_modes, without_motor};
 pub use probe::{Probe, probe};
-pub use tracking::{Divergence, RunStats, Sample, Tracker, interrupt, rigid_peak_command, track};
+pub use tracking::{
+    Divergence, RigidPreview, RunStats, Sample, Tracker, interrupt, rigid_preview, track,
+};
 pub use trajectory::Sinusoid;

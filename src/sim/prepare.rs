@@ -15,7 +15,8 @@ use std::f64::consts::PI;
 pub struct Conditions {
     /// Gravity, m/s^2 (world; joint 1 of the shipped arms is vertical).
     pub gravity: Vector3<f64>,
-    /// Closed-loop bandwidth of the PD part, Hz.
+    /// Closed-loop bandwidth of the PD part, Hz: at most the one asked for, and at most
+    /// the drive's lowest geometric mesh mode over `mode_margin` (set by [`Prepared::new`]).
     pub bandwidth: f64,
     /// Controller period, s.
     pub control_period: f64,
@@ -26,12 +27,45 @@ pub struct Conditions {
     pub mode_margin: f64,
     /// Time constant (s) over which the null-space preload multiplier may fall.
     pub preload_hold: f64,
+    /// Faults injected into the plant (the controller is not told).
+    pub faults: Faults,
+}
+
+/// Faults injected into the plant, the controller not told: the negative controls that
+/// show the verdicts can fail.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Faults {
+    /// Transmission line (1-based) whose motor pushes against its rated direction: the
+    /// plant applies the negative of what a sound motor would.
+    pub reversed_line: Option<usize>,
+    /// The null-space preload multiplier held at 0 (`xi = A^+ tau`).
+    pub no_preload: bool,
+    /// Every mesh's backlash scaled by this (1: as designed).
+    pub backlash_scale: f64,
+}
+
+impl Default for Faults {
+    /// No fault.
+    fn default() -> Self {
+        Faults {
+            reversed_line: None,
+            no_preload: false,
+            backlash_scale: 1.0,
+        }
+    }
+}
+
+impl Faults {
+    /// Whether any fault is injected.
+    pub fn any(&self) -> bool {
+        *self != Faults::default()
+    }
 }
 
 impl Default for Conditions {
-    /// Gravity 9.81 m/s^2 along -z, 5 Hz bandwidth, 5 kHz control, 20 steps per stiffest
-    /// period, lowest mesh mode at 20 x bandwidth (10 x is the least allowed; 20 x halves
-    /// the compliance error the rigid-model feedforward leaves), 50 ms preload hold.
+    /// Gravity 9.81 m/s^2 along -z, bandwidth up to 5 Hz, 5 kHz control, 20 steps per
+    /// stiffest period, lowest mesh mode at 20 x bandwidth (10 x is the least allowed; 20 x
+    /// halves the compliance error the rigid-model feedforward leaves), 50 ms preload hold.
     fn default() -> Self {
         Conditions {
             gravity: Vector3::new(0.0, 0.0, -9.81),
@@ -40,6 +74,7 @@ impl Default for Conditions {
             steps_per_period: 20.0,
             mode_margin: 20.0,
             preload_hold: 0.05,
+            faults: Faults::default(),
         }
     }
 }
@@ -96,12 +131,21 @@ fn capped(mech: &Mechanism, cap: f64) -> Mechanism {
 }
 
 impl Prepared {
-    /// Prepare a mechanism: soften (only if its lowest mesh mode is above the margin) and
-    /// choose dt.
+    /// Prepare a mechanism: the bandwidth (that asked for, or less so that the lowest
+    /// geometric mesh mode is `mode_margin` times it), the softening (only if the lowest
+    /// mesh mode is above that) and dt.
     pub fn new(mech: &Mechanism, conditions: &Conditions) -> Prepared {
         let geometric = mesh_modes(mech);
+        // A drive whose lowest mesh mode is below mode_margin x the bandwidth asked for
+        // gets the bandwidth its meshes allow.
+        let conditions = &Conditions {
+            bandwidth: conditions
+                .bandwidth
+                .min(geometric.lowest / conditions.mode_margin),
+            ..conditions.clone()
+        };
         let target = conditions.mode_margin * conditions.bandwidth;
-        let cap = (geometric.lowest > target).then(|| {
+        let cap = (geometric.lowest > target * (1.0 + 1e-9)).then(|| {
             // The lowest mode rises with the cap: bisect on log(cap).
             let (mut lo, mut hi) = (target * 2.0 * PI, geometric.stiffest * 2.0 * PI * 2.0);
             for _ in 0..40 {
@@ -134,8 +178,11 @@ impl Prepared {
         cap: Option<f64>,
         geometric: Modes,
     ) -> Prepared {
-        let mech = cap.map_or_else(|| mech.clone(), |c| capped(mech, c));
+        let mut mech = cap.map_or_else(|| mech.clone(), |c| capped(mech, c));
         let simulated = mesh_modes(&mech);
+        for m in &mut mech.train.meshes {
+            m.backlash *= conditions.faults.backlash_scale;
+        }
         Prepared {
             dt: 1.0 / simulated.stiffest / conditions.steps_per_period,
             mech,

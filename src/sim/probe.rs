@@ -25,13 +25,30 @@ pub struct Probe {
     pub holding_torque: Option<Vec<f64>>,
 }
 
+/// Largest joint excursion a free probe may cause over its fit, rad: M changes by about
+/// this fraction, well inside the 1 % the accelerations are held to.
+pub const PROBE_EXCURSION: f64 = 1e-3;
+
+/// Probe torque magnitude on `motor`, N m: held, 5 % of its limit; free, 0.5 % of its
+/// limit or less, so that `M_tot^-1 A xi` moves no joint more than [`PROBE_EXCURSION`]
+/// over `duration` (s).
+fn probe_torque(mech: &crate::train::mechanism::Mechanism, motor: usize, held: bool, duration: f64) -> f64 {
+    let limit = mech.train.motors[motor].torque_max;
+    if held {
+        return 0.05 * limit;
+    }
+    let g = crate::train::matching::capacity_map(mech).column(motor).amax();
+    (0.005 * limit).min(2.0 * PROBE_EXCURSION / (g * duration * duration))
+}
+
 /// Probe one motor from rest at the design posture: the motors hold the arm against
 /// gravity with every motor at its preload (the start is a static equilibrium), and motor
 /// `motor` adds a probe torque ramped in over two periods of the lowest mesh mode
 /// (quasi-static for the drive). With `held` (probe 5 % of the motor's limit), critically
 /// damped springs at half the lowest mesh mode hold every joint at the design posture and
 /// their torque, averaged over the last four of eight lowest-mode periods, is returned.
-/// Otherwise (probe 0.5 %, so the posture and M barely change) the joints move freely and
+/// Otherwise (probe sized by [`probe_torque`], so the posture and M barely change) the
+/// joints move freely, the controller cancelling the URDF's joint damping, and
 /// `q - q* = g S2(t) + c r(t)` is fitted per joint over eight periods (S2 the double
 /// integral of the ramp r; c the drive's quasi-static deflection); g is the acceleration.
 pub fn probe(
@@ -53,7 +70,9 @@ pub fn probe(
         &controller.limit,
         &(-world::gravity_torques(mech, &q0, &c.gravity)),
     );
-    let mut world = preloaded_world(p, &hold.xi);
+    let lambda = if c.faults.no_preload { 0.0 } else { hold.lambda };
+    let motors = drive::MotorElement::of_train(&mech.train, true, &c.faults);
+    let mut world = preloaded_world(p, &(&hold.xi + &controller.xi0 * (lambda - hold.lambda)));
     let drive = DriveTrain::new(mech, &world::design_positions(mech)).expect("analysed train");
     let period = 1.0 / p.simulated.lowest;
     let (ramp_time, duration) = (2.0 * period, 8.0 * period);
@@ -61,9 +80,7 @@ pub fn probe(
         let x = (t / ramp_time).min(1.0);
         x * x * (3.0 - 2.0 * x)
     };
-    // Free joints: a small probe keeps the posture (and so M) nearly constant over the fit.
-    let fraction = if held { 0.05 } else { 0.005 };
-    let torque = fraction * mech.train.motors[motor].torque_max * controller.dir[motor];
+    let torque = probe_torque(mech, motor, held, duration) * controller.dir[motor];
     let m_tot = train::total_inertia(&mech.arm, &q0, &mech.train).expect("analysed train");
     let w_hold = 2.0 * PI * p.simulated.lowest / 2.0;
     let spring: Vec<(f64, f64)> = (0..n)
@@ -88,11 +105,18 @@ pub fn probe(
         let vel = world.velocities();
         check_finite(mech, t, &pos, &vel)?;
         let theta: Vec<f64> = pos.iter().take(n).copied().collect();
-        let mut xi = &controller.pinv * (-world::gravity_torques(mech, &theta, &c.gravity))
-            + &controller.xi0 * hold.lambda;
+        // Gravity and the URDF's joint damping compensated: the probe alone accelerates.
+        let damping = DVector::from_iterator(
+            n,
+            mech.arm.joints.iter().enumerate().map(|(j, joint)| joint.damping * vel[j]),
+        );
+        let mut xi = &controller.pinv
+            * (damping - world::gravity_torques(mech, &theta, &c.gravity))
+            + &controller.xi0 * lambda;
         xi[motor] += torque * ramp(t);
         let loads = drive.loads(&pos, &vel);
-        world.apply_drive(&drive, &mech.train, &loads, xi.as_slice());
+        let applied: Vec<f64> = (0..xi.len()).map(|k| motors[k].applied(xi[k])).collect();
+        world.apply_drive(&drive, &mech.train, &loads, &applied);
         if step % every == 0 {
             let tau = &controller.a * &xi;
             observer(&Sample {
@@ -103,7 +127,7 @@ pub fn probe(
                 joint_torque_command: &tau,
                 joint_torque: &tau,
                 motor_command: &xi,
-                motor_applied: xi.as_slice(),
+                motor_applied: &applied,
                 meshes: &loads,
             });
         }

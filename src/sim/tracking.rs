@@ -56,6 +56,32 @@ pub struct RunStats {
 }
 
 impl RunStats {
+    /// The statistics of this run followed by `later` (its continuation, counted from
+    /// where this one stopped): counts added, extremes taken, RMS weighted by duration.
+    pub fn then(&self, later: &RunStats) -> RunStats {
+        let add = |a: &[usize], b: &[usize]| a.iter().zip(b).map(|(x, y)| x + y).collect();
+        let total = self.duration + later.duration;
+        RunStats {
+            duration: total,
+            torque_reversals: add(&self.torque_reversals, &later.torque_reversals),
+            contact_losses: add(&self.contact_losses, &later.contact_losses),
+            force_reversals: add(&self.force_reversals, &later.force_reversals),
+            min_force: self
+                .min_force
+                .iter()
+                .zip(&later.min_force)
+                .map(|(a, b)| a.min(*b))
+                .collect(),
+            max_error: self.max_error.max(later.max_error),
+            rms_error: ((self.rms_error.powi(2) * self.duration
+                + later.rms_error.powi(2) * later.duration)
+                / total.max(f64::MIN_POSITIVE))
+            .sqrt(),
+            saturated: self.saturated + later.saturated,
+            peak_torque_fraction: self.peak_torque_fraction.max(later.peak_torque_fraction),
+        }
+    }
+
     fn new(n: usize, meshes: usize) -> Self {
         RunStats {
             duration: 0.0,
@@ -149,16 +175,11 @@ impl<'a> Tracker<'a> {
         let (n, meshes) = (mech.arm.dof(), mech.train.meshes.len());
         let unidirectional = controller.allocation == Allocation::Redundant;
         Tracker {
-            motors: mech
-                .train
-                .motors
-                .iter()
-                .map(|m| MotorElement {
-                    direction: f64::from(m.direction),
-                    torque_max: m.torque_max,
-                    unidirectional,
-                })
-                .collect(),
+            motors: MotorElement::of_train(
+                &mech.train,
+                unidirectional,
+                &prepared.conditions.faults,
+            ),
             drive: DriveTrain::new(mech, &world::design_positions(mech)).expect("analysed train"),
             every: ((prepared.conditions.control_period / prepared.dt).round() as usize).max(1),
             applied: vec![0.0; mech.train.motors.len()],
@@ -309,6 +330,16 @@ impl<'a> Tracker<'a> {
         }
     }
 
+    /// Start the statistics afresh from this instant (the run itself goes on unchanged;
+    /// a torque or flank change across the instant counts in the new statistics).
+    pub fn restart_stats(&mut self) {
+        let (n, meshes) = (self.stats.torque_reversals.len(), self.stats.min_force.len());
+        self.stats = RunStats::new(n, meshes);
+        self.start_step = self.step;
+        self.squared_error = 0.0;
+        self.updates = 0;
+    }
+
     /// What the run measured since it started (or was forked).
     pub fn stats(&self) -> RunStats {
         RunStats {
@@ -319,15 +350,32 @@ impl<'a> Tracker<'a> {
     }
 }
 
-/// Largest motor command relative to its limit over a trajectory on the rigid model (the
-/// arm exactly on the reference), sampled at 1 kHz: what a run will roughly ask for.
-pub fn rigid_peak_command(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> f64 {
+/// What a trajectory asks of the rigid model (the arm exactly on the reference, sampled at
+/// 1 kHz): roughly what a run will.
+#[derive(Clone, Debug, Serialize)]
+pub struct RigidPreview {
+    /// Largest motor command relative to its limit.
+    pub peak_command: f64,
+    /// Sign reversals of each joint's torque (gravity included).
+    pub torque_reversals: Vec<usize>,
+    /// Largest |joint torque| per joint, N m.
+    pub peak_torque: Vec<f64>,
+}
+
+/// The rigid model's motor commands and joint torques along a trajectory.
+pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> RigidPreview {
     let mech = &p.mech;
     let c = &p.conditions;
+    let n = mech.arm.dof();
     let mut controller = Controller::new(mech, Allocation::Redundant, c);
     let q0 = DVector::from_column_slice(&mech.posture);
     let samples = (duration * 1000.0).ceil() as usize;
-    let mut peak = 0.0f64;
+    let mut out = RigidPreview {
+        peak_command: 0.0,
+        torque_reversals: vec![0; n],
+        peak_torque: vec![0.0; n],
+    };
+    let mut sign = vec![0.0; n];
     for s in 0..=samples {
         let t = s as f64 * 1e-3;
         let (dq, dv, _) = trajectory.at(t);
@@ -335,10 +383,18 @@ pub fn rigid_peak_command(p: &Prepared, trajectory: &Sinusoid, duration: f64) ->
             controller.joint_torques(mech, &c.gravity, trajectory, &(&q0 + dq), &dv, t);
         let xi = controller.distribute(mech, &tau, &inertia, 1e-3, c.preload_hold);
         for k in 0..xi.len() {
-            peak = peak.max(xi[k].abs() / controller.limit[k]);
+            out.peak_command = out.peak_command.max(xi[k].abs() / controller.limit[k]);
+        }
+        for j in 0..n {
+            let now = tau[j].signum();
+            if sign[j] != 0.0 && now != sign[j] {
+                out.torque_reversals[j] += 1;
+            }
+            sign[j] = now;
+            out.peak_torque[j] = out.peak_torque[j].max(tau[j].abs());
         }
     }
-    peak
+    out
 }
 
 /// Run a tracking scenario from the start to `duration` s with no observer.

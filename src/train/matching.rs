@@ -64,10 +64,19 @@ pub fn capacity(mech: &Mechanism) -> f64 {
 /// its acceleration analysis and inertia-match residual are those of the scaled A with
 /// the input links only.
 pub fn scaled_design(d: &Design, scale: f64) -> Design {
+    rescaled_design(d, &vec![scale; d.outer.len()])
+}
+
+/// The design with line k's first-stage ratio a_kk (column k of A) scaled by `scales[k]`;
+/// analysed as [`scaled_design`].
+pub fn rescaled_design(d: &Design, scales: &[f64]) -> Design {
     let mut s = d.clone();
-    let a = d.a() * scale;
+    let mut a = d.a();
+    for (k, x) in scales.iter().enumerate() {
+        a.column_mut(k).scale_mut(*x);
+    }
     s.structure_matrix = design::rows(&a);
-    s.outer = d.outer.iter().map(|x| x * scale).collect();
+    s.outer = d.outer.iter().zip(scales).map(|(x, k)| x * k).collect();
     let m_p = d.m_p_matrix();
     let w = DMatrix::from_diagonal(&DVector::from_column_slice(&d.input_inertia));
     s.residual = (&a * w * a.transpose() - &m_p).amax() / m_p.diagonal().max();

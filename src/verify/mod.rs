@@ -10,8 +10,9 @@
 //! - `failure`: `reversal`, motor k stopping half-way (for every k in turn).
 //! - `conventional`: `reversal` on the same arm and train with one line removed and n
 //!   two-way motors.
-//! - `accel`: the holding torques plus a small probe on one motor at a time (5 % of its
-//!   limit, in its own direction, ramped in smoothly); the joint accelerations are fitted.
+//! - `accel`: the holding torques plus a small probe on one motor at a time (0.5 % of its
+//!   limit or less, so that no joint moves more than 1 mrad; in its own direction, ramped
+//!   in smoothly; the URDF's joint damping compensated); the joint accelerations are fitted.
 //! - `structure`: as `accel`, the joints held by stiff springs: the springs' average torque
 //!   balances `A xi_probe`.
 
@@ -23,10 +24,13 @@ use crate::logs::LogBook;
 use crate::sim::{self, Conditions, Divergence, Prepared};
 use crate::train;
 use crate::train::mechanism::Mechanism;
-pub use scenarios::{Probes, Structure, Tracking, accel, reversal_trajectory, structure, tracking};
+pub use scenarios::{
+    Probes, REVERSAL_TORQUE, ReversalPlan, Structure, Tracking, accel, reversal_plan, structure,
+    tracking,
+};
 use serde::Serialize;
 use verdicts::verdicts;
-pub use verdicts::{MeshNames, REVERSALS_REQUIRED, Verdict, backlash_free};
+pub use verdicts::{MeshNames, NAMES, REVERSALS_REQUIRED, State, Verdict, backlash_free};
 
 /// The scenarios `rbr simulate` runs one of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -43,16 +47,24 @@ pub enum Scenario {
     Structure,
 }
 
-/// Measured capacity of the design with every ratio scaled.
+/// A design the match did not choose, its capacity measured in simulation like the
+/// verified design's.
 #[derive(Clone, Debug, Serialize)]
-pub struct ScaledCapacity {
-    /// Scale of every element of A.
-    pub scale: f64,
-    /// Measured and theoretical capacity, rad/s^2 per N m.
-    pub measured: f64,
-    /// Theory.
-    pub theory: f64,
+pub struct Alternative {
+    /// What it is: `rotor-only match`, `line 2 ratio x1.3`, `next structure <label>`.
+    pub design: String,
+    /// Measured capacity (smallest singular value of the measured G), rad/s^2 per N m;
+    /// None if its train could not be laid out (`note` says why).
+    pub measured: Option<f64>,
+    /// Theoretical capacity of its laid-out train, rad/s^2 per N m.
+    pub theory: Option<f64>,
+    /// Why it was not measured, if it was not.
+    pub note: String,
 }
+
+/// Each first-stage ratio is perturbed alone by this fraction, up and down, for the
+/// capacity comparison: well outside the tooth-ratio tolerance, inside any sane redesign.
+pub const RATIO_PERTURBATION: f64 = 0.3;
 
 /// Everything `rbr verify` measured, and its verdicts.
 #[derive(Clone, Debug, Serialize)]
@@ -79,8 +91,12 @@ pub struct Verification {
     pub accel: Option<Probes>,
     /// `structure`.
     pub structure: Option<Structure>,
-    /// Capacity of the design scaled by 0.7 and 1.4.
-    pub scaled: Option<Vec<ScaledCapacity>>,
+    /// Designs the match did not choose, measured the same way (capacity verdict).
+    pub alternatives: Option<Vec<Alternative>>,
+    /// The reversal trajectory's conditions (amplitudes, frequencies, gravity torques).
+    pub reversal: Option<ReversalPlan>,
+    /// Faults injected into the plant (negative controls).
+    pub faults: sim::Faults,
     /// The gear-aware match the verified design came from (None: the rotor-only match).
     pub gear_match: Option<crate::train::matching::GearMatch>,
     /// The verdicts.
@@ -147,40 +163,112 @@ impl From<Divergence> for VerifyError {
 pub fn verify(
     model: &crate::model::Model,
     design: &Design,
+    faults: &sim::Faults,
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Verification, VerifyError> {
     let start = std::time::Instant::now();
     progress("gear-aware inertia match");
+    let rotor_only = design;
     let (design, gear_match) =
         crate::train::matching::matched(model, design).map_err(VerifyError::Input)?;
     let design = &design;
     let mech = Mechanism::from_design(model, design).map_err(VerifyError::Input)?;
-    let p = Prepared::new(&mech, &Conditions::default());
+    let p = Prepared::new(
+        &mech,
+        &Conditions {
+            faults: faults.clone(),
+            ..Conditions::default()
+        },
+    );
     progress(&describe(&p));
     let mut v = Verification::new(&p);
     v.gear_match = gear_match;
-    v.tracking = Some(tracking(&p, true, true, progress, logs)?);
+    let t = tracking(&p, true, true, progress, logs)?;
+    v.reversal = Some(t.plan.clone());
+    v.tracking = Some(t);
     progress("accel and structure probes");
     v.accel = Some(accel(&p, logs)?);
     v.structure = Some(structure(&p, &design.a(), logs)?);
-    let mut scaled = Vec::new();
-    for scale in [0.7, 1.4] {
-        progress(&format!("capacity of the design with every ratio x{scale}"));
-        let m =
-            Mechanism::from_design(model, &crate::train::matching::scaled_design(design, scale))
-                .map_err(VerifyError::Input)?;
-        let probes = accel(&Prepared::like(&m, &p), None)?;
-        scaled.push(ScaledCapacity {
-            scale,
-            measured: probes.capacity_measured,
-            theory: probes.capacity_theory,
-        });
-    }
-    v.scaled = Some(scaled);
+    v.alternatives = Some(alternatives(
+        model,
+        rotor_only,
+        design,
+        v.gear_match.is_some(),
+        &p,
+        progress,
+    )?);
     v.verdicts = verdicts(&v, &p);
     v.wall_time = start.elapsed().as_secs_f64();
     Ok(v)
+}
+
+/// The designs the capacity verdict compares with, each measured by `accel` on equal
+/// terms (the verified design's softening and conditions): the paper's rotor-only match (if
+/// the verified design is the gear-aware one), each first-stage ratio alone x(1 -/+
+/// [`RATIO_PERTURBATION`]), and the matched design of the next-ranked admissible structure.
+fn alternatives(
+    model: &crate::model::Model,
+    rotor_only: &Design,
+    design: &Design,
+    gear_matched: bool,
+    p: &Prepared,
+    progress: &dyn Fn(&str),
+) -> Result<Vec<Alternative>, VerifyError> {
+    use crate::train::matching;
+    let mut candidates: Vec<(String, Result<Design, String>)> = Vec::new();
+    if gear_matched {
+        candidates.push(("rotor-only match".into(), Ok(rotor_only.clone())));
+    }
+    let lines = design.outer.len();
+    for k in 0..lines {
+        for factor in [1.0 - RATIO_PERTURBATION, 1.0 + RATIO_PERTURBATION] {
+            let mut scales = vec![1.0; lines];
+            scales[k] = factor;
+            candidates.push((
+                format!("line {} ratio x{factor:.1}", k + 1),
+                Ok(matching::rescaled_design(design, &scales)),
+            ));
+        }
+    }
+    match crate::design::next_ranked(model, rotor_only) {
+        Some(next) => {
+            let label = format!("next structure {}", next.label);
+            candidates.push((
+                label,
+                matching::matched(model, &next)
+                    .map(|(d, _)| d)
+                    .map_err(|e| e.message),
+            ));
+        }
+        None => candidates.push((
+            "next structure".into(),
+            Err("no other admissible structure has a backlash-free design".into()),
+        )),
+    }
+    let mut out = Vec::new();
+    for (name, d) in candidates {
+        progress(&format!("capacity of an alternative design: {name}"));
+        let mech = d.and_then(|d| Mechanism::from_design(model, &d).map_err(|e| e.message));
+        out.push(match mech {
+            Ok(m) => {
+                let probes = accel(&Prepared::like(&m, p), None)?;
+                Alternative {
+                    design: name,
+                    measured: Some(probes.capacity_measured),
+                    theory: Some(probes.capacity_theory),
+                    note: String::new(),
+                }
+            }
+            Err(why) => Alternative {
+                design: name,
+                measured: None,
+                theory: None,
+                note: why,
+            },
+        });
+    }
+    Ok(out)
 }
 
 /// Run one named scenario on a mechanism (as read from its URDF) and judge what it can
@@ -189,17 +277,27 @@ pub fn verify(
 pub fn simulate(
     mech: &Mechanism,
     scenario: Scenario,
+    faults: &sim::Faults,
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Verification, Divergence> {
     let start = std::time::Instant::now();
-    let p = Prepared::new(mech, &Conditions::default());
+    let p = Prepared::new(
+        mech,
+        &Conditions {
+            faults: faults.clone(),
+            ..Conditions::default()
+        },
+    );
     progress(&describe(&p));
     let mut v = Verification::new(&p);
+    let run = |failures, baseline| {
+        tracking(&p, failures, baseline, progress, logs).map(|t| (Some(t.plan.clone()), Some(t)))
+    };
     match scenario {
-        Scenario::Reversal => v.tracking = Some(tracking(&p, false, false, progress, logs)?),
-        Scenario::Failure => v.tracking = Some(tracking(&p, true, true, progress, logs)?),
-        Scenario::Conventional => v.tracking = Some(tracking(&p, false, true, progress, logs)?),
+        Scenario::Reversal => (v.reversal, v.tracking) = run(false, false)?,
+        Scenario::Failure => (v.reversal, v.tracking) = run(true, true)?,
+        Scenario::Conventional => (v.reversal, v.tracking) = run(false, true)?,
         Scenario::Accel => v.accel = Some(accel(&p, logs)?),
         Scenario::Structure => {
             let a = train::structure_matrix(&mech.arm, &mech.posture, &mech.train)
@@ -251,15 +349,17 @@ impl Verification {
             tracking: None,
             accel: None,
             structure: None,
-            scaled: None,
+            alternatives: None,
+            reversal: None,
+            faults: p.conditions.faults.clone(),
             gear_match: None,
             verdicts: Vec::new(),
             wall_time: 0.0,
         }
     }
 
-    /// Whether every verdict holds.
+    /// Whether no verdict fails (each holds or is not applicable).
     pub fn passed(&self) -> bool {
-        self.verdicts.iter().all(|v| v.pass)
+        !self.verdicts.iter().any(|v| v.fails())
     }
 }

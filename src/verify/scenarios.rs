@@ -5,41 +5,152 @@
 use crate::design::rows;
 use crate::logs::LogBook;
 use crate::parallel;
-use crate::sim::{self, Allocation, Divergence, Prepared, RunStats, Sinusoid, Tracker};
+use super::verdicts::REVERSALS_REQUIRED;
+use crate::sim::{
+    self, Allocation, Divergence, Prepared, RigidPreview, RunStats, Sinusoid, Tracker, world,
+};
+use std::f64::consts::PI;
 use crate::train::mechanism::Mechanism;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-/// Base frequency of the reversal trajectory, Hz.
-const REVERSAL_FREQUENCY: f64 = 5.0;
 /// Ramp-in of the reversal trajectory, s.
 const REVERSAL_RAMP: f64 = 0.1;
-/// Largest motor command of the reversal trajectory relative to its limit (rigid model).
-const REVERSAL_TORQUE: f64 = 0.6;
+/// Largest motor command of the reversal trajectory relative to its limit (rigid model):
+/// room left for the feedback and the preload.
+pub const REVERSAL_TORQUE: f64 = 0.6;
+/// Inertial torque swing asked of each joint, first try, as a multiple of the torque
+/// holding it against gravity (above 1 its torque changes sign).
+const GRAVITY_SWING: f64 = 1.5;
 
-/// The `reversal` trajectory for a prepared mechanism and its duration (s).
-pub fn reversal_trajectory(p: &Prepared) -> (Sinusoid, f64) {
-    let n = p.mech.arm.dof();
-    let frequency: Vec<f64> = (0..n)
-        .map(|j| REVERSAL_FREQUENCY * (1.0 + 0.2 * j as f64))
+/// How the `reversal` trajectory was chosen for a mechanism: conditions of every tracking
+/// run, not findings.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReversalPlan {
+    /// `q_j = q*_j + a_j h(t) sin(2 pi f_j t)`: `f_j = f_0 (1 + 0.2 (j-1))`, `f_0` the
+    /// controller bandwidth; `a_j = s + k_j |g_j| / (M_tot,jj w_j^2)` (an inertial swing of
+    /// `k_j` times joint j's gravity torque `g_j`, plus a common `s` bisected so that the
+    /// largest motor command of the rigid model is [`REVERSAL_TORQUE`] of its limit),
+    /// each within the joint's URDF range.
+    pub trajectory: Sinusoid,
+    /// Ramp plus 2.25 periods of `f_0`, s.
+    pub duration: f64,
+    /// Torque gravity exerts on each joint at the design posture, N m.
+    pub gravity_torque: Vec<f64>,
+    /// The rigid model along the trajectory: peak command, joint torque reversals.
+    pub preview: RigidPreview,
+    /// Why some joint's torque does not reverse [`REVERSALS_REQUIRED`] times within the
+    /// motors' limits (None: every joint's does).
+    pub shortfall: Option<String>,
+}
+
+/// The `reversal` trajectory for a prepared mechanism: every joint's torque reversing at
+/// least [`REVERSALS_REQUIRED`] times on the rigid model, gravity included, where the
+/// motors' limits and the joints' ranges allow it.
+pub fn reversal_plan(p: &Prepared) -> ReversalPlan {
+    let mech = &p.mech;
+    let n = mech.arm.dof();
+    let f0 = p.conditions.bandwidth;
+    let frequency: Vec<f64> = (0..n).map(|j| f0 * (1.0 + 0.2 * j as f64)).collect();
+    let duration = REVERSAL_RAMP + 2.25 / f0;
+    let q = &mech.posture;
+    let gravity = world::gravity_torques(mech, q, &p.conditions.gravity);
+    let m_tot = crate::train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
+    // Room to the nearer URDF limit (no limit where lower >= upper, as URDFs write
+    // continuous joints).
+    let room: Vec<f64> = mech
+        .arm
+        .joints
+        .iter()
+        .zip(q)
+        .map(|(j, &x)| {
+            let [lower, upper, ..] = j.limit;
+            if lower < upper {
+                (x - lower).min(upper - x).max(0.0)
+            } else {
+                f64::INFINITY
+            }
+        })
         .collect();
-    let duration = REVERSAL_RAMP + 2.25 / REVERSAL_FREQUENCY;
-    let with = |a: f64| Sinusoid {
-        amplitude: vec![a; n],
-        frequency: frequency.clone(),
-        ramp: REVERSAL_RAMP,
-    };
-    // Bisect the amplitude (rad) on the rigid model's peak command.
+    let mut swing = vec![GRAVITY_SWING; n];
+    let mut chosen = None;
+    for _attempt in 0..4 {
+        let base: Vec<f64> = (0..n)
+            .map(|j| {
+                let w = 2.0 * PI * frequency[j];
+                swing[j] * gravity[j].abs() / (m_tot[(j, j)] * w * w)
+            })
+            .collect();
+        let with = |scale: f64, s: f64| Sinusoid {
+            amplitude: (0..n).map(|j| (scale * base[j] + s).min(room[j])).collect(),
+            frequency: frequency.clone(),
+            ramp: REVERSAL_RAMP,
+        };
+        let peak = |t: &Sinusoid| sim::rigid_preview(p, t, duration).peak_command;
+        // The gravity swings alone may ask too much: then scale them down to fit.
+        let traj = if peak(&with(1.0, 0.0)) >= REVERSAL_TORQUE {
+            let scale = bisect(|x| peak(&with(x, 0.0)) < REVERSAL_TORQUE);
+            with(scale, 0.0)
+        } else {
+            with(1.0, bisect(|s| peak(&with(1.0, s)) < REVERSAL_TORQUE))
+        };
+        let preview = sim::rigid_preview(p, &traj, duration);
+        let lacking: Vec<usize> = (0..n)
+            .filter(|&j| preview.torque_reversals[j] < REVERSALS_REQUIRED)
+            .collect();
+        let done = lacking.is_empty();
+        for &j in &lacking {
+            swing[j] *= 2.0;
+        }
+        chosen = Some((traj, preview, lacking));
+        if done {
+            break;
+        }
+    }
+    let (trajectory, preview, lacking) = chosen.expect("one attempt");
+    let shortfall = (!lacking.is_empty()).then(|| {
+        lacking
+            .iter()
+            .map(|&j| {
+                format!(
+                    "joint `{}` reverses its torque {} times (at least {REVERSALS_REQUIRED} needed): holding it against gravity takes {:.3} N m, and the largest swing within {:.0} % of the motors' limits{} (amplitude {:.4} rad at {:.2} Hz) reaches {:.3} N m",
+                    mech.arm.joints[j].name,
+                    preview.torque_reversals[j],
+                    gravity[j].abs(),
+                    REVERSAL_TORQUE * 100.0,
+                    if trajectory.amplitude[j] >= room[j] { " and the joint's range" } else { "" },
+                    trajectory.amplitude[j],
+                    trajectory.frequency[j],
+                    preview.peak_torque[j]
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; ")
+    });
+    ReversalPlan {
+        trajectory,
+        duration,
+        gravity_torque: gravity.iter().copied().collect(),
+        preview,
+        shortfall,
+    }
+}
+
+/// The largest x in [0, 1] (to 1e-9) for which `ok(x)` holds, `ok` monotone; 0 if none.
+fn bisect(ok: impl Fn(f64) -> bool) -> f64 {
+    if ok(1.0) {
+        return 1.0;
+    }
     let (mut lo, mut hi) = (0.0, 1.0);
     for _ in 0..30 {
         let mid = 0.5 * (lo + hi);
-        if sim::rigid_peak_command(p, &with(mid), duration) < REVERSAL_TORQUE {
+        if ok(mid) {
             lo = mid;
         } else {
             hi = mid;
         }
     }
-    (with(lo), duration)
+    lo
 }
 
 /// Run `f` with an observer logging run `name` of `mech` into `logs`, if given.
@@ -58,15 +169,14 @@ fn logged<T>(
 /// What the tracking scenarios measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct Tracking {
-    /// The reversal trajectory.
-    pub trajectory: Sinusoid,
-    /// Its duration, s.
-    pub duration: f64,
+    /// The reversal trajectory and how it was chosen.
+    pub plan: ReversalPlan,
     /// `reversal`.
     pub reversal: RunStats,
     /// `failure`: per motor, statistics from its failure on.
     pub failures: Option<Vec<RunStats>>,
-    /// Per motor: `conventional` on the lines other than that motor's (its failure's bound).
+    /// Per motor: `conventional` on the lines other than that motor's, statistics over the
+    /// same window (from the failure on): its failure's bound.
     pub failure_baselines: Option<Vec<RunStats>>,
     /// When the motor fails, s.
     pub failure_time: f64,
@@ -94,7 +204,8 @@ pub fn tracking(
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Tracking, Divergence> {
-    let (traj, duration) = reversal_trajectory(p);
+    let plan = reversal_plan(p);
+    let (traj, duration) = (plan.trajectory.clone(), plan.duration);
     let (conv_mech, removed_line) = sim::conventional(&p.mech);
     let motors = p.mech.train.motors.len();
     let baseline_motor = p
@@ -110,13 +221,19 @@ pub fn tracking(
         if baseline { " and conventional" } else { "" },
         p.dt
     ));
-    // The conventional drive without motor k's line; the baseline's run is logged.
+    // The conventional drive without motor k's line, its statistics over the whole run and
+    // from half-way (the failures' window); the baseline's run is logged.
     let conventional_run = |k: usize, logs: Option<&LogBook>| {
         let m = sim::without_motor(&p.mech, k);
         let pc = Prepared::like(&m, p);
         logged(logs, "conventional", &m, |observer| {
             let mut tracker = Tracker::new(&pc, traj.clone(), Allocation::Conventional);
-            tracker.run(duration, observer).map(|()| tracker.stats())
+            tracker.run(half, observer)?;
+            let first = tracker.stats();
+            tracker.restart_stats();
+            tracker.run(duration, observer)?;
+            let late = tracker.stats();
+            Ok::<_, Divergence>((first.then(&late), late))
         })
     };
     // The baseline on a second thread while reversal runs here.
@@ -140,6 +257,7 @@ pub fn tracking(
     });
     let (reversal, forks, failure_time) = reversal_part?;
     let conventional = conventional.transpose()?;
+    let (conventional, conventional_late) = conventional.unzip();
     let (failures, failure_baselines) = if failures {
         progress(&format!(
             "failure: {} runs of {:.3} s from t = {failure_time:.3} s, and the conventional drives of the remaining lines",
@@ -151,7 +269,7 @@ pub fn tracking(
             forks,
             duration,
             baseline_motor,
-            conventional.as_ref(),
+            conventional_late.as_ref(),
             &conventional_run,
             logs,
         )?;
@@ -160,8 +278,7 @@ pub fn tracking(
         (None, None)
     };
     Ok(Tracking {
-        trajectory: traj,
-        duration,
+        plan,
         reversal,
         failures,
         failure_baselines,
@@ -181,14 +298,16 @@ pub fn tracking(
 }
 
 /// Every forked failure run to the end, and the conventional drive of the lines that remain
-/// after each motor's failure (the baseline's own run reused for its motor), on every core.
+/// after each motor's failure over the same window (the baseline's own run reused for its
+/// motor), on every core.
 fn failure_runs(
     p: &Prepared,
     forks: Vec<Tracker>,
     duration: f64,
     baseline_motor: usize,
     conventional: Option<&RunStats>,
-    conventional_run: &(dyn Fn(usize, Option<&LogBook>) -> Result<RunStats, Divergence> + Sync),
+    conventional_run: &(dyn Fn(usize, Option<&LogBook>) -> Result<(RunStats, RunStats), Divergence>
+          + Sync),
     logs: Option<&LogBook>,
 ) -> Result<(Vec<RunStats>, Vec<RunStats>), Divergence> {
     let motors = p.mech.train.motors.len();
@@ -216,7 +335,7 @@ fn failure_runs(
                             f.run(duration, o).map(|()| f.stats())
                         })
                     }
-                    Job::Conventional(k) => conventional_run(k, None),
+                    Job::Conventional(k) => conventional_run(k, None).map(|(_, late)| late),
                 }
             })
             .collect(),

@@ -5,19 +5,33 @@ use super::scenarios::Tracking;
 use crate::sim::{Prepared, RunStats};
 use serde::Serialize;
 
+/// Whether a verdict holds, fails, or cannot be drawn from the runs (and why).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum State {
+    /// The figure is within its bound.
+    Holds,
+    /// The figure is outside its bound.
+    Fails,
+    /// The runs cannot show it either way (see [`Verdict::reason`]).
+    NotApplicable,
+}
+
 /// One verdict: what was checked, whether it holds, the measured figure and its bound.
 #[derive(Clone, Debug, Serialize)]
 pub struct Verdict {
     /// Short name.
     pub name: String,
-    /// Whether it holds.
-    pub pass: bool,
-    /// The measured figure (units in `detail`).
+    /// Holds, fails or not applicable.
+    pub state: State,
+    /// The measured figure (units in `unit` and `detail`).
     pub figure: f64,
     /// The bound it is held to.
     pub bound: f64,
     /// What figure and bound mean, with units and the supporting numbers.
     pub detail: String,
+    /// Why the verdict is not applicable (empty otherwise).
+    pub reason: String,
     /// The runs it is drawn from (run names, or the family of runs `failure`, `accel`,
     /// `structure` for every `<family>-motor<k>`).
     pub runs: Vec<String>,
@@ -25,7 +39,7 @@ pub struct Verdict {
     /// loaded), by name; the detail summarizes them per transmission line.
     pub meshes: Vec<String>,
     /// What figure and bound count: `×` (a ratio), `%` (a relative deviation, figure and
-    /// bound as fractions), `of limit`, `events`, `meshes`.
+    /// bound as fractions), `events`, `meshes`.
     pub unit: String,
 }
 
@@ -40,6 +54,23 @@ impl Verdict {
                     .is_some_and(|rest| rest.starts_with('-'))
         })
     }
+
+    /// Whether it holds.
+    pub fn holds(&self) -> bool {
+        self.state == State::Holds
+    }
+
+    /// Whether it fails.
+    pub fn fails(&self) -> bool {
+        self.state == State::Fails
+    }
+
+    /// Not applicable, for `reason` (the figure is kept as measured).
+    fn not_applicable(mut self, reason: impl Into<String>) -> Verdict {
+        self.state = State::NotApplicable;
+        self.reason = reason.into();
+        self
+    }
 }
 
 /// What a verdict is: its name, what its figure counts and the runs it is drawn from.
@@ -52,16 +83,6 @@ pub struct Kind {
     pub runs: &'static [&'static str],
 }
 
-const MESH_MODES: Kind = Kind {
-    name: "mesh modes above the bandwidth",
-    unit: "×",
-    runs: &["reversal", "conventional", "failure", "accel", "structure"],
-};
-const TORQUE_RANGE: Kind = Kind {
-    name: "reversal uses the torque range",
-    unit: "of limit",
-    runs: &["reversal"],
-};
 const BACKLASH_FREE: Kind = Kind {
     name: "backlash-free",
     unit: "events",
@@ -97,6 +118,17 @@ const CAPACITY: Kind = Kind {
     unit: "×",
     runs: &["accel"],
 };
+
+/// The verdicts every full verification draws, in the order of its table.
+pub const NAMES: [&str; 7] = [
+    BACKLASH_FREE.name,
+    BASELINE_LOSES_CONTACT.name,
+    ERROR_RATIO.name,
+    FAIL_SAFE.name,
+    STRUCTURE_MATRIX.name,
+    ACCELERATION.name,
+    CAPACITY.name,
+];
 
 /// Meshes of a train: names and the transmission line of each.
 #[derive(Clone, Copy)]
@@ -158,7 +190,8 @@ impl Verdict {
     fn new(kind: &Kind, pass: bool, figure: f64, bound: f64, detail: String) -> Verdict {
         Verdict {
             name: kind.name.into(),
-            pass,
+            state: if pass { State::Holds } else { State::Fails },
+            reason: String::new(),
             figure,
             bound,
             detail,
@@ -171,7 +204,7 @@ impl Verdict {
 
 /// The verdicts of a verification (those its scenarios support).
 pub(super) fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
-    let mut out = vec![mode_verdict(v, p)];
+    let mut out = Vec::new();
     if let Some(t) = &v.tracking {
         out.extend(tracking_verdicts(v, t, &preload_forces(&p.mech)));
     }
@@ -179,49 +212,52 @@ pub(super) fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
     out
 }
 
-/// The simulated drive's lowest mesh mode against the controller bandwidth.
-fn mode_verdict(v: &Verification, p: &Prepared) -> Verdict {
-    let ratio = v.simulated_modes.lowest / v.bandwidth;
-    Verdict::new(
-        &MESH_MODES,
-        ratio >= p.conditions.mode_margin * (1.0 - 1e-9),
-        ratio,
-        p.conditions.mode_margin,
-        format!(
-            "lowest mesh mode / controller bandwidth: {:.1} Hz / {:.1} Hz (geometric stiffness: lowest {:.1} Hz, stiffest {:.0} Hz; simulated stiffest {:.0} Hz, dt {:.3e} s = 1/{:.0} of its period)",
-            v.simulated_modes.lowest,
-            v.bandwidth,
-            v.geometric_modes.lowest,
-            v.geometric_modes.stiffest,
-            v.simulated_modes.stiffest,
-            v.dt,
-            p.conditions.steps_per_period
-        ),
-    )
-}
-
-/// Verdicts of the tracking runs: torque range, backlash-free, the conventional baseline,
-/// the error ratio and fail-safe.
+/// Verdicts of the tracking runs: backlash-free, the conventional baseline, the error ratio
+/// and fail-safe.
 fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Verdict> {
     let r = &t.reversal;
-    let mut out = vec![Verdict::new(
-        &TORQUE_RANGE,
-        r.peak_torque_fraction >= 0.5,
-        r.peak_torque_fraction,
-        0.5,
-        format!(
-            "largest motor command / limit in reversal (amplitude {:.4} rad, {:?} Hz, {:.3} s)",
-            t.trajectory.amplitude[0], t.trajectory.frequency, t.duration
-        ),
-    )];
     let meshes = MeshNames {
         names: &t.meshes,
         lines: &t.mesh_lines,
     };
-    out.push(backlash_free(r, preload, meshes, v.backlash));
+    let mut out = vec![backlash_free(r, preload, meshes, v.backlash)];
+    let untested = out[0].reason.clone();
     let Some(c) = &t.conventional else {
         return out;
     };
+    out.push(baseline_loses_contact(t, c));
+    let error_ratio = c.max_error / r.max_error;
+    let ratio = Verdict::new(
+        &ERROR_RATIO,
+        error_ratio >= ERROR_RATIO_BOUND,
+        error_ratio,
+        ERROR_RATIO_BOUND,
+        format!(
+            "largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
+            c.max_error, r.max_error, c.rms_error, r.rms_error
+        ),
+    );
+    // The ratio measures what the backlash costs at torque reversals: none, nothing shown.
+    out.push(if untested.is_empty() {
+        ratio
+    } else {
+        ratio.not_applicable(untested)
+    });
+    if let (Some(failures), Some(bases)) = (&t.failures, &t.failure_baselines) {
+        out.push(fail_safe(t, failures, bases));
+    }
+    out
+}
+
+/// The RBR drive's tracking error must be at most this fraction of the conventional one's
+/// (the error ratio at least its inverse): the drive exists to remove what the backlash
+/// costs, and a drive that removed less than 80 % of it would not be worth its extra line.
+const ERROR_RATIO_BOUND: f64 = 5.0;
+
+/// Baseline loses contact: where the conventional drive's joint torques reverse, a mesh of
+/// its (backlash-afflicted) lines must lose contact — the positive control of the contact
+/// detector. Not applicable where its joint torques do not reverse.
+fn baseline_loses_contact(t: &Tracking, c: &RunStats) -> Verdict {
     let conv_losing = c.contact_losses.iter().filter(|&&x| x > 0).count();
     let conventional = MeshNames {
         names: &t.conventional_meshes,
@@ -230,31 +266,24 @@ fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Ver
     let (losing, losing_names) = conventional.summary(|i| c.contact_losses[i]);
     let mut baseline = Verdict::new(
         &BASELINE_LOSES_CONTACT,
-        conv_losing > 0 && c.torque_reversals.iter().all(|&x| x > 0),
+        conv_losing > 0,
         conv_losing as f64,
         1.0,
         format!(
-            "meshes losing contact in conventional (line {} removed; joint torque reversals {:?}): {losing}",
+            "meshes losing contact in conventional (line {} removed; joint torque reversals {:?}, at least {REVERSALS_REQUIRED} each): {losing}",
             t.removed_line, c.torque_reversals
         ),
     );
     baseline.meshes = losing_names;
-    out.push(baseline);
-    let error_ratio = c.max_error / r.max_error;
-    out.push(Verdict::new(
-        &ERROR_RATIO,
-        error_ratio >= 5.0,
-        error_ratio,
-        5.0,
-        format!(
-            "largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
-            c.max_error, r.max_error, c.rms_error, r.rms_error
-        ),
-    ));
-    if let (Some(failures), Some(bases)) = (&t.failures, &t.failure_baselines) {
-        out.push(fail_safe(t, failures, bases));
+    let fewest = c.torque_reversals.iter().copied().min().unwrap_or(0);
+    if fewest < REVERSALS_REQUIRED {
+        baseline.not_applicable(format!(
+            "the conventional drive's joint torques reversed {:?} times (at least {REVERSALS_REQUIRED} each needed)",
+            c.torque_reversals
+        ))
+    } else {
+        baseline
     }
-    out
 }
 
 /// Every torque reversal the backlash-free claim is tested against: each joint's torque
@@ -262,8 +291,9 @@ fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Ver
 pub const REVERSALS_REQUIRED: usize = 4;
 
 /// Backlash-free: no contact loss and no force reversal on any mesh, *and* every mesh
-/// loaded throughout (a mesh never loaded proves nothing), *and* each joint's torque
-/// reversing at least [`REVERSALS_REQUIRED`] times. The figure is the count of events; the
+/// loaded throughout (a mesh never loaded proves nothing); applicable when each joint's
+/// torque reversed at least [`REVERSALS_REQUIRED`] times (or a mesh lost contact all the
+/// same, which fails it). The figure is the count of events; the
 /// detail reports the margin, the smallest mesh force over that mesh's force under the
 /// preload alone (`preload`, N, per mesh; 1 = the preload's own level).
 pub fn backlash_free(
@@ -287,7 +317,7 @@ pub fn backlash_free(
         .unwrap_or((0, f64::NAN));
     let mut v = Verdict::new(
         &BACKLASH_FREE,
-        events == 0 && unloaded.is_empty() && fewest_reversals >= REVERSALS_REQUIRED,
+        events == 0 && unloaded.is_empty(),
         events as f64,
         0.0,
         format!(
@@ -303,7 +333,16 @@ pub fn backlash_free(
         ),
     );
     v.meshes = event_names.into_iter().chain(unloaded_names).collect();
-    v
+    // A flank change shows even when the torques barely reverse; without reversals the
+    // claim is untested.
+    if v.fails() && events > 0 || fewest_reversals >= REVERSALS_REQUIRED {
+        v
+    } else {
+        v.not_applicable(format!(
+            "the joint torques reversed {:?} times in reversal (at least {REVERSALS_REQUIRED} each needed)",
+            r.torque_reversals
+        ))
+    }
 }
 
 /// Mesh forces (N) under the preload alone at rest: the null vector of the train's
@@ -388,29 +427,44 @@ fn probe_verdicts(v: &Verification) -> Vec<Verdict> {
                 a.capacity_measured, a.capacity_theory
             ),
         );
-        if let Some(scaled) = &v.scaled {
-            let best = scaled.iter().map(|s| s.measured).fold(0.0, f64::max);
-            verdict(
+    }
+    if let (Some(a), Some(alternatives)) = (&v.accel, &v.alternatives) {
+        {
+            let measured: Vec<(&str, f64)> = alternatives
+                .iter()
+                .filter_map(|x| x.measured.map(|m| (x.design.as_str(), m)))
+                .collect();
+            let (best_name, best) = measured
+                .iter()
+                .copied()
+                .max_by(|x, y| x.1.total_cmp(&y.1))
+                .unwrap_or(("-", f64::NAN));
+            let ratio = a.capacity_measured / best;
+            let list = alternatives
+                .iter()
+                .map(|x| match (x.measured, x.theory) {
+                    (Some(m), Some(t)) => format!("{}: {m:.1} (theory {t:.1})", x.design),
+                    _ => format!("{}: not laid out ({})", x.design, x.note),
+                })
+                .collect::<Vec<_>>()
+                .join("; ");
+            let verdict = Verdict::new(
                 &CAPACITY,
-                a.capacity_measured >= best,
-                a.capacity_measured / best,
+                ratio >= 1.0,
+                ratio,
                 1.0,
                 format!(
-                    "measured capacity of the design / best of its scalings: {:.3} vs {} rad/s^2 per N m (theory {:.3} vs {})",
+                    "measured capacity of the design / best of {} designs the match did not choose ({best_name}): {:.1} / {best:.1} rad/s^2 per N m (theory {:.1}); {list}",
+                    measured.len(),
                     a.capacity_measured,
-                    scaled
-                        .iter()
-                        .map(|s| format!("x{}: {:.3}", s.scale, s.measured))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    a.capacity_theory,
-                    scaled
-                        .iter()
-                        .map(|s| format!("{:.3}", s.theory))
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    a.capacity_theory
                 ),
             );
+            out.push(if measured.is_empty() {
+                verdict.not_applicable("no alternative design could be laid out")
+            } else {
+                verdict
+            });
         }
     }
     out
