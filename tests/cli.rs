@@ -318,11 +318,20 @@ fn bad_command_line_arguments_exit_2() {
 const PAPER_URDF_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/chen-yao-3dof.toml");
 
 fn verdicts(o: &Output) -> Vec<serde_json::Value> {
-    let v: serde_json::Value = serde_json::from_str(&stdout(o)).expect("JSON verdicts");
-    let list = v.as_array().expect("an array").clone();
+    let v: serde_json::Value = serde_json::from_str(&stdout(o)).expect("JSON verification");
+    let list = v["verdicts"].as_array().expect("an array").clone();
     for x in &list {
-        assert!(x["name"].is_string() && x["pass"].is_boolean(), "{x}");
-        assert!(x["figure"].is_number() && x["bound"].is_number(), "{x}");
+        assert!(x["name"].is_string(), "{x}");
+        assert!(
+            ["holds", "fails", "not_applicable"].contains(&x["state"].as_str().unwrap()),
+            "{x}"
+        );
+        assert!(x["bound"].is_number(), "{x}");
+        assert_eq!(
+            x["state"] == "not_applicable",
+            !x["reason"].as_str().unwrap().is_empty(),
+            "a verdict is not applicable exactly when it gives its reason: {x}"
+        );
     }
     list
 }
@@ -333,10 +342,22 @@ fn verdict<'a>(list: &'a [serde_json::Value], name: &str) -> &'a serde_json::Val
         .unwrap_or_else(|| panic!("no verdict {name}"))
 }
 
+/// Exit 0 exactly when no verdict fails.
+fn exits_by_the_verdicts(o: &Output, list: &[serde_json::Value]) {
+    let failing = list.iter().any(|x| x["state"] == "fails");
+    assert_eq!(
+        o.status.code(),
+        Some(if failing { 1 } else { 0 }),
+        "{}",
+        stderr(o)
+    );
+}
+
 #[test]
 fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
-    // The paper's model: every verdict present with its figure, every one holds, exit 0;
-    // the logs of every scenario's runs are left behind.
+    // The paper's model: every verdict present with its figure; the physics ones hold (no
+    // contact lost, the baseline's lost, A and the accelerations within 1 %); the exit status
+    // follows the verdicts; the logs of every scenario's runs are left behind.
     let dir = tempfile::tempdir().unwrap();
     let logs = dir.path().join("logs");
     let o = rbr(&[
@@ -348,24 +369,22 @@ fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
     ]);
     let list = verdicts(&o);
     eprintln!("{}", stderr(&o));
+    assert_eq!(list.len(), rbr::verify::NAMES.len());
+    for name in rbr::verify::NAMES {
+        eprintln!("{}", verdict(&list, name));
+    }
     for name in [
-        "mesh modes above the bandwidth",
-        "reversal uses the torque range",
         "backlash-free",
         "baseline loses contact",
         "baseline error / RBR error",
-        "fail-safe",
         "structure matrix",
         "acceleration",
-        "acceleration capacity",
     ] {
         let v = verdict(&list, name);
-        eprintln!("{v}");
-        assert_eq!(v["pass"], true, "{name}: {v}");
+        assert_eq!(v["state"], "holds", "{name}: {v}");
     }
-    assert_eq!(list.len(), 9);
     assert_eq!(verdict(&list, "backlash-free")["figure"], 0.0);
-    assert_eq!(o.status.code(), Some(0));
+    exits_by_the_verdicts(&o, &list);
     assert!(stderr(&o).contains("dt "), "progress shows the time step");
     let mut runs = vec!["reversal".to_string(), "conventional".to_string()];
     for k in 1..=4 {
@@ -391,6 +410,64 @@ fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
     }
 }
 
+const DOUBLE_PENDULUM: &str =
+    concat!(env!("CARGO_MANIFEST_DIR"), "/models/double-pendulum.toml");
+
+/// `rbr verify MODEL --inject FAULT --json --no-log`: the verdicts and the run's figures.
+fn injected(model: &str, fault: &str) -> (Output, Vec<serde_json::Value>) {
+    let o = rbr(&["verify", model, "--inject", fault, "--json", "--no-log"]);
+    let list = verdicts(&o);
+    exits_by_the_verdicts(&o, &list);
+    (o, list)
+}
+
+#[test]
+fn negative_controls_make_the_verdicts_fail() {
+    // On the paper's model and on a third-party arm: a motor pushing the other way and a
+    // missing preload must make backlash-free fail with contact losses counted; no backlash
+    // must make the baseline stop losing contact. Each such run exits 1.
+    for model in [PAPER_URDF_MODEL, DOUBLE_PENDULUM] {
+        for fault in ["motor-direction:2", "no-preload"] {
+            let (o, list) = injected(model, fault);
+            let v = verdict(&list, "backlash-free");
+            assert_eq!(v["state"], "fails", "{model} {fault}: {v}");
+            assert!(v["figure"].as_f64().unwrap() >= 1.0, "{v}");
+            let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+            let losses: u64 = json["tracking"]["reversal"]["contact_losses"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_u64().unwrap())
+                .sum();
+            assert!(losses > 0, "{model} {fault}: contact losses counted");
+            assert_eq!(o.status.code(), Some(1));
+        }
+        let (o, list) = injected(model, "backlash:0");
+        let v = verdict(&list, "baseline loses contact");
+        assert_eq!(v["state"], "fails", "{model} backlash:0: {v}");
+        assert_eq!(v["figure"], 0.0);
+        assert_eq!(o.status.code(), Some(1));
+    }
+}
+
+#[test]
+fn bad_faults_are_refused_with_exit_2() {
+    for (fault, expect) in [
+        ("motor-direction:9", "motors 1 to 4"),
+        ("motor-direction:x", "not a motor number"),
+        ("backlash:-1", "at least 0"),
+        ("sideways", "unknown fault"),
+    ] {
+        let o = rbr(&["verify", PAPER_URDF_MODEL, "--inject", fault, "--no-log"]);
+        assert_eq!(o.status.code(), Some(2), "{fault}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(expect) && stderr(&o).contains("--inject"),
+            "{fault}: {}",
+            stderr(&o)
+        );
+    }
+}
+
 #[test]
 fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
     let dir = tempfile::tempdir().unwrap();
@@ -405,13 +482,11 @@ fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let list = verdicts(&o);
-    assert_eq!(verdict(&list, "backlash-free")["pass"], true);
-    assert!(
-        verdict(&list, "reversal uses the torque range")["figure"]
-            .as_f64()
-            .unwrap()
-            >= 0.5
-    );
+    assert_eq!(verdict(&list, "backlash-free")["state"], "holds");
+    // The trajectory's torque use is a condition of the run, reported with it.
+    let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let peak = json["reversal"]["preview"]["peak_command"].as_f64().unwrap();
+    assert!((peak - rbr::verify::REVERSAL_TORQUE).abs() < 0.01, "{peak}");
     // The URDF file itself works too; an unknown scenario is refused by the parser.
     let urdf = out.join("mechanism.urdf");
     let o = rbr(&["simulate", urdf.to_str().unwrap(), "--scenario", "sideways"]);

@@ -252,7 +252,8 @@ fn ctrl_c_stops_the_run_and_leaves_complete_logs() {
 fn each_run_log_gets_the_verdicts_drawn_from_that_run() {
     let v = |runs: &[&str]| rbr::verify::Verdict {
         name: "x".into(),
-        pass: true,
+        state: rbr::verify::State::Holds,
+        reason: String::new(),
         figure: 0.0,
         bound: 0.0,
         detail: String::new(),

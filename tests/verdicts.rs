@@ -1,7 +1,10 @@
 //! Verdicts that can come out either way, shown on synthetic run statistics.
 
 use rbr::sim::RunStats;
-use rbr::verify::{MeshNames, REVERSALS_REQUIRED, backlash_free};
+use rbr::verify::{
+    Alternative, MeshNames, Probes, REVERSALS_REQUIRED, State, Structure, acceleration_verdict,
+    backlash_free, capacity_verdict, error_ratio, fail_safe, structure_verdict,
+};
 
 fn run(contact_losses: usize, min_force: [f64; 3], reversals: usize) -> RunStats {
     RunStats {
@@ -11,6 +14,7 @@ fn run(contact_losses: usize, min_force: [f64; 3], reversals: usize) -> RunStats
         force_reversals: vec![0; 3],
         min_force: min_force.to_vec(),
         max_error: 1e-3,
+        max_error_time: 0.2,
         rms_error: 5e-4,
         saturated: 0,
         peak_torque_fraction: 0.6,
@@ -39,7 +43,7 @@ fn backlash_free_holds_only_with_every_mesh_loaded_and_no_event() {
         meshes(&names()),
         (2e-5, 4e-5),
     );
-    assert!(ok.pass, "{}", ok.detail);
+    assert!(ok.holds(), "{}", ok.detail);
     // The margin names the worst mesh: m1 at 4 N of its 5 N preload force.
     assert!(ok.detail.contains("0.80 (m1)"), "{}", ok.detail);
     let lost = backlash_free(
@@ -48,7 +52,7 @@ fn backlash_free_holds_only_with_every_mesh_loaded_and_no_event() {
         meshes(&names()),
         (2e-5, 4e-5),
     );
-    assert!(!lost.pass && lost.figure == 1.0, "a contact loss fails");
+    assert!(lost.fails() && lost.figure == 1.0, "a contact loss fails");
     assert_eq!(lost.meshes, ["m2"], "the full list names the mesh");
     assert!(
         lost.detail.contains("line 1: 1 of 2 (most: m2, 1)"),
@@ -62,7 +66,7 @@ fn backlash_free_holds_only_with_every_mesh_loaded_and_no_event() {
         (2e-5, 4e-5),
     );
     assert!(
-        !idle.pass
+        idle.fails()
             && idle
                 .detail
                 .contains("meshes never loaded: line 1: 1 of 2 (most: m2, 1)"),
@@ -75,5 +79,90 @@ fn backlash_free_holds_only_with_every_mesh_loaded_and_no_event() {
         meshes(&names()),
         (2e-5, 4e-5),
     );
-    assert!(!calm.pass, "joint torques that barely reverse test nothing");
+    assert_eq!(
+        calm.state,
+        State::NotApplicable,
+        "joint torques that barely reverse test nothing"
+    );
+    assert!(calm.reason.contains("reversed"), "{}", calm.reason);
+    // A contact lost all the same fails it, reversals or not.
+    let calm_lost = backlash_free(
+        &run(1, [4.0, 8.0, 3.0], REVERSALS_REQUIRED - 1),
+        &preload,
+        meshes(&names()),
+        (2e-5, 4e-5),
+    );
+    assert!(calm_lost.fails());
+}
+
+fn with_error(max_error: f64) -> RunStats {
+    RunStats {
+        max_error,
+        ..run(0, [4.0, 8.0, 3.0], 7)
+    }
+}
+
+#[test]
+fn error_ratio_fails_when_the_baseline_tracks_nearly_as_well() {
+    assert!(error_ratio(&with_error(6e-3), &with_error(1e-3)).holds());
+    let close = error_ratio(&with_error(3e-3), &with_error(1e-3));
+    assert!(close.fails() && (close.figure - 3.0).abs() < 1e-12);
+}
+
+#[test]
+fn fail_safe_fails_when_a_failure_doubles_the_error_of_the_remaining_lines() {
+    let names = names();
+    let bases = [with_error(2e-3), with_error(3e-3)];
+    let ok = fail_safe(0.3, &[with_error(3e-3), with_error(5e-3)], &bases, meshes(&names));
+    assert!(ok.holds(), "{}", ok.detail);
+    let bad = fail_safe(0.3, &[with_error(3e-3), with_error(7e-3)], &bases, meshes(&names));
+    assert!(bad.fails() && bad.detail.contains("motor 2's"), "{}", bad.detail);
+}
+
+fn probes(error: f64, capacity: f64) -> Probes {
+    Probes {
+        g_measured: vec![vec![1.0]],
+        g_theory: vec![vec![1.0]],
+        capacity_measured: capacity,
+        capacity_theory: capacity,
+        acceleration_error: error,
+    }
+}
+
+#[test]
+fn probe_verdicts_fail_past_one_percent() {
+    let s = |d: f64| Structure {
+        measured: vec![],
+        designed: vec![],
+        deviation: d,
+    };
+    assert!(structure_verdict(&s(0.004)).holds());
+    assert!(structure_verdict(&s(0.012)).fails());
+    assert!(acceleration_verdict(&probes(0.001, 1.0)).holds());
+    assert!(acceleration_verdict(&probes(0.65, 1.0)).fails());
+}
+
+#[test]
+fn capacity_fails_when_a_design_the_match_did_not_choose_is_better() {
+    let alt = |design: &str, measured: Option<f64>| Alternative {
+        design: design.into(),
+        measured,
+        theory: measured,
+        note: if measured.is_none() {
+            "ratio out of range".into()
+        } else {
+            String::new()
+        },
+    };
+    let alternatives = [
+        alt("rotor-only match", Some(900.0)),
+        alt("line 1 ratio x1.3", Some(1400.0)),
+        alt("next structure g^3-2", None),
+    ];
+    let ok = capacity_verdict(&probes(0.0, 1414.0), &alternatives);
+    assert!(ok.holds() && ok.detail.contains("not laid out"), "{}", ok.detail);
+    let beaten = capacity_verdict(&probes(0.0, 1300.0), &alternatives);
+    assert!(beaten.fails() && beaten.detail.contains("(line 1 ratio x1.3)"), "{}", beaten.detail);
+    let alone = capacity_verdict(&probes(0.0, 1300.0), &alternatives[2..]);
+    assert_eq!(alone.state, State::NotApplicable);
 }

@@ -1,4 +1,5 @@
-//! The controller: computed torque with the rigid-mesh model, PD on the joint angles with
+//! The controller: computed torque with the rigid-mesh model (the URDF's joint damping
+//! included), PD on the joint angles with
 //! rotor-side rates, and the distribution of joint torques over the motors.
 
 use super::{Conditions, Sinusoid};
@@ -197,7 +198,7 @@ impl Controller {
 
 /// Joint torques (N m) of the rigid-mesh model for joint accelerations `acc` (rad/s^2) at
 /// posture q (rad) and rates v (rad/s), and every gear's inertia torque for `acc` (N m
-/// about its axis): `M_tot acc + c(q, v) - gravity`.
+/// about its axis): `M_tot acc + c(q, v) + D v - gravity`, D the URDF's joint damping.
 fn rigid_torques(
     mech: &Mechanism,
     gravity: &Vector3<f64>,
@@ -209,9 +210,14 @@ fn rigid_torques(
     let rates = train::gear_rates(&mech.arm, qs, &mech.train).expect("analysed train");
     let m_tot =
         mech.arm.mass_matrix(qs) + train::inertia_from_rates(&mech.arm, qs, &mech.train, &rates);
+    let damping = DVector::from_iterator(
+        v.len(),
+        mech.arm.joints.iter().zip(v.iter()).map(|(j, w)| j.damping * w),
+    );
     let tau = m_tot * acc
         + train::velocity_torques(&mech.arm, qs, v.as_slice(), &mech.train)
             .expect("analysed train")
+        + damping
         - world::gravity_torques(mech, qs, gravity);
     let spin = crate::sim::drive_train::gear_spin_rates(mech, qs, rates) * acc;
     let inertia = mech

@@ -47,6 +47,8 @@ pub struct RunStats {
     pub min_force: Vec<f64>,
     /// Largest tracking error, rad.
     pub max_error: f64,
+    /// When it occurred, s from the run's start.
+    pub max_error_time: f64,
     /// RMS tracking error over joints and controller updates, rad.
     pub rms_error: f64,
     /// Controller updates with a motor command beyond its limit.
@@ -73,6 +75,11 @@ impl RunStats {
                 .map(|(a, b)| a.min(*b))
                 .collect(),
             max_error: self.max_error.max(later.max_error),
+            max_error_time: if later.max_error > self.max_error {
+                later.max_error_time
+            } else {
+                self.max_error_time
+            },
             rms_error: ((self.rms_error.powi(2) * self.duration
                 + later.rms_error.powi(2) * later.duration)
                 / total.max(f64::MIN_POSITIVE))
@@ -90,6 +97,7 @@ impl RunStats {
             force_reversals: vec![0; meshes],
             min_force: vec![f64::INFINITY; meshes],
             max_error: 0.0,
+            max_error_time: 0.0,
             rms_error: 0.0,
             saturated: 0,
             peak_torque_fraction: 0.0,
@@ -269,7 +277,10 @@ impl<'a> Tracker<'a> {
                 self.command = Command { tau, xi, desired };
                 self.update_motors();
                 let error = &q - &self.command.desired;
-                self.stats.max_error = self.stats.max_error.max(error.amax());
+                if error.amax() > self.stats.max_error {
+                    self.stats.max_error = error.amax();
+                    self.stats.max_error_time = t;
+                }
                 self.squared_error += error.norm_squared() / n as f64;
                 self.updates += 1;
                 observer(&Sample {
@@ -358,8 +369,8 @@ pub struct RigidPreview {
     pub peak_command: f64,
     /// Sign reversals of each joint's torque (gravity included).
     pub torque_reversals: Vec<usize>,
-    /// Largest |joint torque| per joint, N m.
-    pub peak_torque: Vec<f64>,
+    /// Smallest and largest torque of each joint, N m.
+    pub torque_range: Vec<(f64, f64)>,
 }
 
 /// The rigid model's motor commands and joint torques along a trajectory.
@@ -373,7 +384,7 @@ pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> Rigi
     let mut out = RigidPreview {
         peak_command: 0.0,
         torque_reversals: vec![0; n],
-        peak_torque: vec![0.0; n],
+        torque_range: vec![(f64::INFINITY, f64::NEG_INFINITY); n],
     };
     let mut sign = vec![0.0; n];
     for s in 0..=samples {
@@ -391,7 +402,8 @@ pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> Rigi
                 out.torque_reversals[j] += 1;
             }
             sign[j] = now;
-            out.peak_torque[j] = out.peak_torque[j].max(tau[j].abs());
+            let (lo, hi) = out.torque_range[j];
+            out.torque_range[j] = (lo.min(tau[j]), hi.max(tau[j]));
         }
     }
     out

@@ -30,7 +30,11 @@ pub use scenarios::{
 };
 use serde::Serialize;
 use verdicts::verdicts;
-pub use verdicts::{MeshNames, NAMES, REVERSALS_REQUIRED, State, Verdict, backlash_free};
+pub use verdicts::{
+    MeshNames, NAMES, REVERSALS_REQUIRED, State, Verdict, acceleration as acceleration_verdict,
+    backlash_free, capacity as capacity_verdict, error_ratio, fail_safe,
+    structure_matrix as structure_verdict,
+};
 
 /// The scenarios `rbr simulate` runs one of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

@@ -19,6 +19,9 @@ const REVERSAL_RAMP: f64 = 0.1;
 /// Largest motor command of the reversal trajectory relative to its limit (rigid model):
 /// room left for the feedback and the preload.
 pub const REVERSAL_TORQUE: f64 = 0.6;
+/// Periods of `f_0` after the ramp: a torque swinging about a gravity offset changes sign
+/// twice a period, so 3.25 periods leave room over [`REVERSALS_REQUIRED`].
+const REVERSAL_PERIODS: f64 = 3.25;
 /// Inertial torque swing asked of each joint, first try, as a multiple of the torque
 /// holding it against gravity (above 1 its torque changes sign).
 const GRAVITY_SWING: f64 = 1.5;
@@ -33,7 +36,7 @@ pub struct ReversalPlan {
     /// largest motor command of the rigid model is [`REVERSAL_TORQUE`] of its limit),
     /// each within the joint's URDF range.
     pub trajectory: Sinusoid,
-    /// Ramp plus 2.25 periods of `f_0`, s.
+    /// Ramp plus [`REVERSAL_PERIODS`] periods of `f_0`, s.
     pub duration: f64,
     /// Torque gravity exerts on each joint at the design posture, N m.
     pub gravity_torque: Vec<f64>,
@@ -52,7 +55,7 @@ pub fn reversal_plan(p: &Prepared) -> ReversalPlan {
     let n = mech.arm.dof();
     let f0 = p.conditions.bandwidth;
     let frequency: Vec<f64> = (0..n).map(|j| f0 * (1.0 + 0.2 * j as f64)).collect();
-    let duration = REVERSAL_RAMP + 2.25 / f0;
+    let duration = REVERSAL_RAMP + REVERSAL_PERIODS / f0;
     let q = &mech.posture;
     let gravity = world::gravity_torques(mech, q, &p.conditions.gravity);
     let m_tot = crate::train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
@@ -113,7 +116,7 @@ pub fn reversal_plan(p: &Prepared) -> ReversalPlan {
             .iter()
             .map(|&j| {
                 format!(
-                    "joint `{}` reverses its torque {} times (at least {REVERSALS_REQUIRED} needed): holding it against gravity takes {:.3} N m, and the largest swing within {:.0} % of the motors' limits{} (amplitude {:.4} rad at {:.2} Hz) reaches {:.3} N m",
+                    "joint `{}` reverses its torque {} times (at least {REVERSALS_REQUIRED} needed): holding it against gravity takes {:.3} N m, and within {:.0} % of the motors' limits{} (amplitude {:.4} rad at {:.2} Hz) its torque ranges over [{:.3}, {:.3}] N m",
                     mech.arm.joints[j].name,
                     preview.torque_reversals[j],
                     gravity[j].abs(),
@@ -121,7 +124,8 @@ pub fn reversal_plan(p: &Prepared) -> ReversalPlan {
                     if trajectory.amplitude[j] >= room[j] { " and the joint's range" } else { "" },
                     trajectory.amplitude[j],
                     trajectory.frequency[j],
-                    preview.peak_torque[j]
+                    preview.torque_range[j].0,
+                    preview.torque_range[j].1
                 )
             })
             .collect::<Vec<_>>()

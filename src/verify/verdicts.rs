@@ -1,7 +1,8 @@
 //! The verdicts drawn from a verification's runs, each with its measured figure and bound.
 
 use super::Verification;
-use super::scenarios::Tracking;
+use super::Alternative;
+use super::scenarios::{Probes, Structure, Tracking};
 use crate::sim::{Prepared, RunStats};
 use serde::Serialize;
 
@@ -226,17 +227,7 @@ fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Ver
         return out;
     };
     out.push(baseline_loses_contact(t, c));
-    let error_ratio = c.max_error / r.max_error;
-    let ratio = Verdict::new(
-        &ERROR_RATIO,
-        error_ratio >= ERROR_RATIO_BOUND,
-        error_ratio,
-        ERROR_RATIO_BOUND,
-        format!(
-            "largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
-            c.max_error, r.max_error, c.rms_error, r.rms_error
-        ),
-    );
+    let ratio = error_ratio(c, r);
     // The ratio measures what the backlash costs at torque reversals: none, nothing shown.
     out.push(if untested.is_empty() {
         ratio
@@ -244,9 +235,26 @@ fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Ver
         ratio.not_applicable(untested)
     });
     if let (Some(failures), Some(bases)) = (&t.failures, &t.failure_baselines) {
-        out.push(fail_safe(t, failures, bases));
+        out.push(fail_safe(t.failure_time, failures, bases, meshes));
     }
     out
+}
+
+/// The conventional drive's largest tracking error over the RBR drive's, on the same
+/// trajectory: at least [`ERROR_RATIO_BOUND`].
+pub fn error_ratio(conventional: &RunStats, rbr: &RunStats) -> Verdict {
+    let (c, r) = (conventional, rbr);
+    let ratio = c.max_error / r.max_error;
+    Verdict::new(
+        &ERROR_RATIO,
+        ratio >= ERROR_RATIO_BOUND,
+        ratio,
+        ERROR_RATIO_BOUND,
+        format!(
+            "largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
+            c.max_error, r.max_error, c.rms_error, r.rms_error
+        ),
+    )
 }
 
 /// The RBR drive's tracking error must be at most this fraction of the conventional one's
@@ -364,11 +372,14 @@ fn preload_forces(mech: &crate::train::mechanism::Mechanism) -> Vec<f64> {
 
 /// Fail-safe: the worst ratio of a failure's error to that of the conventional drive of
 /// the lines that remain.
-fn fail_safe(t: &Tracking, failures: &[RunStats], bases: &[RunStats]) -> Verdict {
-    let meshes = MeshNames {
-        names: &t.meshes,
-        lines: &t.mesh_lines,
-    };
+/// `failures[k]` and `bases[k]` cover the same window, from the failure at `failure_time`
+/// (s) to the end.
+pub fn fail_safe(
+    failure_time: f64,
+    failures: &[RunStats],
+    bases: &[RunStats],
+    meshes: MeshNames,
+) -> Verdict {
     let ratio = |k: usize| failures[k].max_error / bases[k].max_error;
     let worst = (0..failures.len())
         .max_by(|&x, &y| ratio(x).total_cmp(&ratio(y)))
@@ -382,16 +393,16 @@ fn fail_safe(t: &Tracking, failures: &[RunStats], bases: &[RunStats]) -> Verdict
         ratio(worst),
         FAIL_SAFE_FACTOR,
         format!(
-            "largest tracking error after a single motor stops at t = {:.3} s over that of the conventional drive of the remaining lines (the figure is motor {}'s); meshes then in backlash: {}",
-            t.failure_time,
+            "largest tracking error after a single motor stops at t = {:.3} s over that of the conventional drive of the remaining lines over the same window, from the failure to the end (the figure is motor {}'s); meshes then in backlash: {}",
+            failure_time,
             worst + 1,
             failures
                 .iter()
                 .zip(bases)
                 .enumerate()
                 .map(|(k, (f, b))| format!(
-                    "motor {} fails: error {:.3e} rad (conventional drive of the other lines: {:.3e} rad), {} saturated updates, peak command {:.2} of the limit; in backlash: {}",
-                    k + 1, f.max_error, b.max_error, f.saturated, f.peak_torque_fraction, meshes.backlash(f).0
+                    "motor {} fails: error {:.3e} rad at {:.0} ms after the failure (conventional drive of the other lines, same window: {:.3e} rad at {:.0} ms), {} saturated updates, peak command {:.2} of the limit; in backlash: {}",
+                    k + 1, f.max_error, (f.max_error_time - failure_time) * 1e3, b.max_error, (b.max_error_time - failure_time) * 1e3, f.saturated, f.peak_torque_fraction, meshes.backlash(f).0
                 ))
                 .collect::<Vec<_>>()
                 .join("; ")
@@ -404,70 +415,86 @@ fn fail_safe(t: &Tracking, failures: &[RunStats], bases: &[RunStats]) -> Verdict
 /// Verdicts of the motor probes: structure matrix, accelerations, capacity.
 fn probe_verdicts(v: &Verification) -> Vec<Verdict> {
     let mut out = Vec::new();
-    let mut verdict = |kind: &Kind, pass: bool, figure: f64, bound: f64, detail: String| {
-        out.push(Verdict::new(kind, pass, figure, bound, detail));
-    };
     if let Some(s) = &v.structure {
-        verdict(
-            &STRUCTURE_MATRIX,
-            s.deviation <= 0.01,
-            s.deviation,
-            0.01,
-            "largest deviation of the measured A (held joints, motor probes) from the designed A, relative".into(),
-        );
+        out.push(structure_matrix(s));
     }
     if let Some(a) = &v.accel {
-        verdict(
-            &ACCELERATION,
-            a.acceleration_error <= 0.01,
-            a.acceleration_error,
-            0.01,
-            format!(
-                "largest |measured - M_tot^-1 A xi| / |M_tot^-1 A xi| over the accel probes; capacity (smallest singular value of G) {:.3} measured, {:.3} theory, rad/s^2 per N m",
-                a.capacity_measured, a.capacity_theory
-            ),
-        );
-    }
-    if let (Some(a), Some(alternatives)) = (&v.accel, &v.alternatives) {
-        {
-            let measured: Vec<(&str, f64)> = alternatives
-                .iter()
-                .filter_map(|x| x.measured.map(|m| (x.design.as_str(), m)))
-                .collect();
-            let (best_name, best) = measured
-                .iter()
-                .copied()
-                .max_by(|x, y| x.1.total_cmp(&y.1))
-                .unwrap_or(("-", f64::NAN));
-            let ratio = a.capacity_measured / best;
-            let list = alternatives
-                .iter()
-                .map(|x| match (x.measured, x.theory) {
-                    (Some(m), Some(t)) => format!("{}: {m:.1} (theory {t:.1})", x.design),
-                    _ => format!("{}: not laid out ({})", x.design, x.note),
-                })
-                .collect::<Vec<_>>()
-                .join("; ");
-            let verdict = Verdict::new(
-                &CAPACITY,
-                ratio >= 1.0,
-                ratio,
-                1.0,
-                format!(
-                    "measured capacity of the design / best of {} designs the match did not choose ({best_name}): {:.1} / {best:.1} rad/s^2 per N m (theory {:.1}); {list}",
-                    measured.len(),
-                    a.capacity_measured,
-                    a.capacity_theory
-                ),
-            );
-            out.push(if measured.is_empty() {
-                verdict.not_applicable("no alternative design could be laid out")
-            } else {
-                verdict
-            });
+        out.push(acceleration(a));
+        if let Some(alternatives) = &v.alternatives {
+            out.push(capacity(a, alternatives));
         }
     }
     out
+}
+
+/// Structure matrix and accelerations are held to 1 %: the tooth-ratio tolerance is
+/// 0.5 % per stage and the probes' own bias (posture change, mesh compliance) about 0.1 %,
+/// so a larger deviation is a modelling error, not rounding.
+const PROBE_BOUND: f64 = 0.01;
+
+/// The measured structure matrix against the designed one.
+pub fn structure_matrix(s: &Structure) -> Verdict {
+    Verdict::new(
+        &STRUCTURE_MATRIX,
+        s.deviation <= PROBE_BOUND,
+        s.deviation,
+        PROBE_BOUND,
+        "largest deviation of the measured A (held joints, motor probes) from the designed A, relative".into(),
+    )
+}
+
+/// The measured accelerations against `M_tot^-1 A xi`.
+pub fn acceleration(a: &Probes) -> Verdict {
+    Verdict::new(
+        &ACCELERATION,
+        a.acceleration_error <= PROBE_BOUND,
+        a.acceleration_error,
+        PROBE_BOUND,
+        format!(
+            "largest |measured - M_tot^-1 A xi| / |M_tot^-1 A xi| over the accel probes; capacity (smallest singular value of G) {:.3} measured, {:.3} theory, rad/s^2 per N m",
+            a.capacity_measured, a.capacity_theory
+        ),
+    )
+}
+
+/// The design's measured capacity against the best of the designs the match did not
+/// choose, each measured the same way: at least as high (bound 1).
+pub fn capacity(a: &Probes, alternatives: &[Alternative]) -> Verdict {
+    let measured: Vec<(&str, f64)> = alternatives
+        .iter()
+        .filter_map(|x| x.measured.map(|m| (x.design.as_str(), m)))
+        .collect();
+    let (best_name, best) = measured
+        .iter()
+        .copied()
+        .max_by(|x, y| x.1.total_cmp(&y.1))
+        .unwrap_or(("-", f64::NAN));
+    let ratio = a.capacity_measured / best;
+    let list = alternatives
+        .iter()
+        .map(|x| match (x.measured, x.theory) {
+            (Some(m), Some(t)) => format!("{}: {m:.1} (theory {t:.1})", x.design),
+            _ => format!("{}: not laid out ({})", x.design, x.note),
+        })
+        .collect::<Vec<_>>()
+        .join("; ");
+    let verdict = Verdict::new(
+        &CAPACITY,
+        ratio >= 1.0,
+        ratio,
+        1.0,
+        format!(
+            "measured capacity of the design / best of {} designs the match did not choose ({best_name}): {:.1} / {best:.1} rad/s^2 per N m (theory {:.1}); {list}",
+            measured.len(),
+            a.capacity_measured,
+            a.capacity_theory
+        ),
+    );
+    if measured.is_empty() {
+        verdict.not_applicable("no alternative design could be laid out")
+    } else {
+        verdict
+    }
 }
 
 /// After a failure the RBR drive is a conventional one with backlash, plus the failed
