@@ -410,8 +410,7 @@ fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
     }
 }
 
-const DOUBLE_PENDULUM: &str =
-    concat!(env!("CARGO_MANIFEST_DIR"), "/models/double-pendulum.toml");
+const DOUBLE_PENDULUM: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/double-pendulum.toml");
 
 /// `rbr verify MODEL --inject FAULT --json --no-log`: the verdicts and the run's figures.
 fn injected(model: &str, fault: &str) -> (Output, Vec<serde_json::Value>) {
@@ -485,7 +484,9 @@ fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
     assert_eq!(verdict(&list, "backlash-free")["state"], "holds");
     // The trajectory's torque use is a condition of the run, reported with it.
     let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-    let peak = json["reversal"]["preview"]["peak_command"].as_f64().unwrap();
+    let peak = json["reversal"]["preview"]["peak_command"]
+        .as_f64()
+        .unwrap();
     assert!((peak - rbr::verify::REVERSAL_TORQUE).abs() < 0.01, "{peak}");
     // The URDF file itself works too; an unknown scenario is refused by the parser.
     let urdf = out.join("mechanism.urdf");

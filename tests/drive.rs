@@ -88,6 +88,7 @@ fn unidirectional_motor_pushes_one_way_only() {
         direction: 1.0,
         torque_max: 2.0,
         unidirectional: true,
+        reversed: false,
     };
     let down = MotorElement {
         direction: -1.0,
@@ -106,6 +107,12 @@ fn unidirectional_motor_pushes_one_way_only() {
         ..up
     };
     assert_eq!((both.applied(-1.5), both.applied(-9.0)), (-1.5, -2.0));
+    // An injected fault: the motor pushes against its rated direction.
+    let reversed = MotorElement {
+        reversed: true,
+        ..up
+    };
+    assert_eq!((reversed.applied(1.5), reversed.applied(-1.0)), (-1.5, 0.0));
 }
 
 #[test]

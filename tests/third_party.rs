@@ -666,3 +666,28 @@ fn pinocchio_reads_every_emitted_mechanism_as_rbr_does() {
         .unwrap();
     assert!(!c.status.success(), "a 1e-6 change must fail the check");
 }
+
+#[test]
+fn accelerations_of_a_damped_third_party_arm_match_theory_within_one_percent() {
+    // The double pendulum's URDF has joint damping (0.05 N m s/rad) and light motors: the
+    // probe is sized to keep the posture and compensates the damping, so the measured
+    // accelerations match M_tot^-1 A xi; without the compensation they missed by 65 %.
+    let model = rbr::model::load(&root().join("models/double-pendulum.toml")).unwrap();
+    let d = rbr::design::design(&model).unwrap();
+    let (d, _) = train::matching::matched(&model, &d).unwrap();
+    let mech = train::mechanism::Mechanism::from_design(&model, &d).unwrap();
+    assert!(
+        mech.arm.joints.iter().all(|j| j.damping > 0.0),
+        "damped joints"
+    );
+    let p = rbr::sim::Prepared::new(&mech, &rbr::sim::Conditions::default());
+    let probes = rbr::verify::accel(&p, None).unwrap();
+    assert!(
+        probes.acceleration_error < 0.01,
+        "{}: {:?} vs {:?}",
+        probes.acceleration_error,
+        probes.g_measured,
+        probes.g_theory
+    );
+    assert!(rbr::verify::acceleration_verdict(&probes).holds());
+}

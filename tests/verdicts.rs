@@ -18,6 +18,7 @@ fn run(contact_losses: usize, min_force: [f64; 3], reversals: usize) -> RunStats
         rms_error: 5e-4,
         saturated: 0,
         peak_torque_fraction: 0.6,
+        stopped: None,
     }
 }
 
@@ -113,10 +114,24 @@ fn error_ratio_fails_when_the_baseline_tracks_nearly_as_well() {
 fn fail_safe_fails_when_a_failure_doubles_the_error_of_the_remaining_lines() {
     let names = names();
     let bases = [with_error(2e-3), with_error(3e-3)];
-    let ok = fail_safe(0.3, &[with_error(3e-3), with_error(5e-3)], &bases, meshes(&names));
+    let ok = fail_safe(
+        0.3,
+        &[with_error(3e-3), with_error(5e-3)],
+        &bases,
+        meshes(&names),
+    );
     assert!(ok.holds(), "{}", ok.detail);
-    let bad = fail_safe(0.3, &[with_error(3e-3), with_error(7e-3)], &bases, meshes(&names));
-    assert!(bad.fails() && bad.detail.contains("motor 2's"), "{}", bad.detail);
+    let bad = fail_safe(
+        0.3,
+        &[with_error(3e-3), with_error(7e-3)],
+        &bases,
+        meshes(&names),
+    );
+    assert!(
+        bad.fails() && bad.detail.contains("motor 2's"),
+        "{}",
+        bad.detail
+    );
 }
 
 fn probes(error: f64, capacity: f64) -> Probes {
@@ -160,9 +175,17 @@ fn capacity_fails_when_a_design_the_match_did_not_choose_is_better() {
         alt("next structure g^3-2", None),
     ];
     let ok = capacity_verdict(&probes(0.0, 1414.0), &alternatives);
-    assert!(ok.holds() && ok.detail.contains("not laid out"), "{}", ok.detail);
+    assert!(
+        ok.holds() && ok.detail.contains("not laid out"),
+        "{}",
+        ok.detail
+    );
     let beaten = capacity_verdict(&probes(0.0, 1300.0), &alternatives);
-    assert!(beaten.fails() && beaten.detail.contains("(line 1 ratio x1.3)"), "{}", beaten.detail);
+    assert!(
+        beaten.fails() && beaten.detail.contains("(line 1 ratio x1.3)"),
+        "{}",
+        beaten.detail
+    );
     let alone = capacity_verdict(&probes(0.0, 1300.0), &alternatives[2..]);
     assert_eq!(alone.state, State::NotApplicable);
 }

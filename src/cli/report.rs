@@ -446,8 +446,10 @@ fn state(x: &crate::verify::Verdict) -> &'static str {
 /// The conditions every run shares and how the reversal trajectory was chosen: set for the
 /// runs (derived from the mechanism), not findings.
 fn conditions(v: &crate::verify::Verification) -> String {
-    let mut s = String::from("Conditions (derived from the mechanism for the runs, not findings):
-");
+    let mut s = String::from(
+        "Conditions (derived from the mechanism for the runs, not findings):
+",
+    );
     s += &format!(
         "  controller bandwidth {:.2} Hz ({}); PD, 5 kHz updates; gravity on
 ",
@@ -505,13 +507,18 @@ fn conditions(v: &crate::verify::Verification) -> String {
             crate::verify::REVERSALS_REQUIRED
         );
         if let Some(why) = &r.shortfall {
-            s += &format!("  the motors cannot reverse every joint's torque: {why}
-");
+            s += &format!(
+                "  the motors cannot reverse every joint's torque: {why}
+"
+            );
         }
     }
     if v.faults.any() {
-        s += &format!("  INJECTED FAULT (plant changed, controller not told): {}
-", faults(&v.faults));
+        s += &format!(
+            "  INJECTED FAULT (plant changed, controller not told): {}
+",
+            faults(&v.faults)
+        );
     }
     s
 }

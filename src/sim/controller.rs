@@ -212,7 +212,11 @@ fn rigid_torques(
         mech.arm.mass_matrix(qs) + train::inertia_from_rates(&mech.arm, qs, &mech.train, &rates);
     let damping = DVector::from_iterator(
         v.len(),
-        mech.arm.joints.iter().zip(v.iter()).map(|(j, w)| j.damping * w),
+        mech.arm
+            .joints
+            .iter()
+            .zip(v.iter())
+            .map(|(j, w)| j.damping * w),
     );
     let tau = m_tot * acc
         + train::velocity_torques(&mech.arm, qs, v.as_slice(), &mech.train)

@@ -32,12 +32,19 @@ pub const PROBE_EXCURSION: f64 = 1e-3;
 /// Probe torque magnitude on `motor`, N m: held, 5 % of its limit; free, 0.5 % of its
 /// limit or less, so that `M_tot^-1 A xi` moves no joint more than [`PROBE_EXCURSION`]
 /// over `duration` (s).
-fn probe_torque(mech: &crate::train::mechanism::Mechanism, motor: usize, held: bool, duration: f64) -> f64 {
+fn probe_torque(
+    mech: &crate::train::mechanism::Mechanism,
+    motor: usize,
+    held: bool,
+    duration: f64,
+) -> f64 {
     let limit = mech.train.motors[motor].torque_max;
     if held {
         return 0.05 * limit;
     }
-    let g = crate::train::matching::capacity_map(mech).column(motor).amax();
+    let g = crate::train::matching::capacity_map(mech)
+        .column(motor)
+        .amax();
     (0.005 * limit).min(2.0 * PROBE_EXCURSION / (g * duration * duration))
 }
 
@@ -70,7 +77,11 @@ pub fn probe(
         &controller.limit,
         &(-world::gravity_torques(mech, &q0, &c.gravity)),
     );
-    let lambda = if c.faults.no_preload { 0.0 } else { hold.lambda };
+    let lambda = if c.faults.no_preload {
+        0.0
+    } else {
+        hold.lambda
+    };
     let motors = drive::MotorElement::of_train(&mech.train, true, &c.faults);
     let mut world = preloaded_world(p, &(&hold.xi + &controller.xi0 * (lambda - hold.lambda)));
     let drive = DriveTrain::new(mech, &world::design_positions(mech)).expect("analysed train");
@@ -108,7 +119,11 @@ pub fn probe(
         // Gravity and the URDF's joint damping compensated: the probe alone accelerates.
         let damping = DVector::from_iterator(
             n,
-            mech.arm.joints.iter().enumerate().map(|(j, joint)| joint.damping * vel[j]),
+            mech.arm
+                .joints
+                .iter()
+                .enumerate()
+                .map(|(j, joint)| joint.damping * vel[j]),
         );
         let mut xi = &controller.pinv
             * (damping - world::gravity_torques(mech, &theta, &c.gravity))

@@ -55,6 +55,9 @@ pub struct RunStats {
     pub saturated: usize,
     /// Largest motor command relative to its limit.
     pub peak_torque_fraction: f64,
+    /// Why the run stopped before its end, if it did (its statistics then cover the run
+    /// up to the stop).
+    pub stopped: Option<String>,
 }
 
 impl RunStats {
@@ -86,6 +89,7 @@ impl RunStats {
             .sqrt(),
             saturated: self.saturated + later.saturated,
             peak_torque_fraction: self.peak_torque_fraction.max(later.peak_torque_fraction),
+            stopped: self.stopped.clone().or_else(|| later.stopped.clone()),
         }
     }
 
@@ -101,6 +105,7 @@ impl RunStats {
             rms_error: 0.0,
             saturated: 0,
             peak_torque_fraction: 0.0,
+            stopped: None,
         }
     }
 }
@@ -344,7 +349,10 @@ impl<'a> Tracker<'a> {
     /// Start the statistics afresh from this instant (the run itself goes on unchanged;
     /// a torque or flank change across the instant counts in the new statistics).
     pub fn restart_stats(&mut self) {
-        let (n, meshes) = (self.stats.torque_reversals.len(), self.stats.min_force.len());
+        let (n, meshes) = (
+            self.stats.torque_reversals.len(),
+            self.stats.min_force.len(),
+        );
         self.stats = RunStats::new(n, meshes);
         self.start_step = self.step;
         self.squared_error = 0.0;

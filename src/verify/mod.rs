@@ -1,12 +1,13 @@
 //! Verification of a design in simulation: the named scenarios (`reversal`, `accel`,
 //! `failure`, `conventional`, plus the structure-matrix probe and the capacity
-//! comparison) and the verdicts drawn from them, each with its measured figure and bound.
+//! comparison) and the verdicts drawn from them, each with its measured figure and bound,
+//! holding, failing or not applicable (with the reason). What the set-up fixes — the
+//! bandwidth, the trajectory, the probe sizes, dt — is reported as conditions.
 //!
 //! Scenarios, all from rest at the design posture with every mesh at its static preload
 //! deflection, gravity on and compensated by the controller:
-//! - `reversal`: `q_j = q*_j + a h(t) sin(2 pi f_j t)`, `f_j = f_0 (1 + 0.2 (j-1))`, `h` a
-//!   quintic ramp over 0.1 s, for the ramp plus 2.25 periods of `f_0`; the amplitude `a` is
-//!   chosen on the rigid model so that the largest motor command is 60 % of its limit.
+//! - `reversal`: the [`ReversalPlan`]: every joint's torque swung through zero against
+//!   gravity where the motors allow it, the largest motor command 60 % of its limit.
 //! - `failure`: `reversal`, motor k stopping half-way (for every k in turn).
 //! - `conventional`: `reversal` on the same arm and train with one line removed and n
 //!   two-way motors.

@@ -2,17 +2,17 @@
 //! failures), and the motor probes that measure the acceleration map and the structure
 //! matrix.
 
+use super::verdicts::REVERSALS_REQUIRED;
 use crate::design::rows;
 use crate::logs::LogBook;
 use crate::parallel;
-use super::verdicts::REVERSALS_REQUIRED;
 use crate::sim::{
     self, Allocation, Divergence, Prepared, RigidPreview, RunStats, Sinusoid, Tracker, world,
 };
-use std::f64::consts::PI;
 use crate::train::mechanism::Mechanism;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
+use std::f64::consts::PI;
 
 /// Ramp-in of the reversal trajectory, s.
 const REVERSAL_RAMP: f64 = 0.1;
@@ -232,11 +232,22 @@ pub fn tracking(
         let pc = Prepared::like(&m, p);
         logged(logs, "conventional", &m, |observer| {
             let mut tracker = Tracker::new(&pc, traj.clone(), Allocation::Conventional);
-            tracker.run(half, observer)?;
-            let first = tracker.stats();
-            tracker.restart_stats();
-            tracker.run(duration, observer)?;
-            let late = tracker.stats();
+            let mut first = tracker.stats();
+            first.stopped = tracker.run(half, observer).err().map(|d| d.to_string());
+            if first.stopped.is_none() {
+                first = tracker.stats();
+                tracker.restart_stats();
+            }
+            let stop = first
+                .stopped
+                .is_none()
+                .then(|| tracker.run(duration, observer).err());
+            let mut late = tracker.stats();
+            late.stopped = stop.flatten().map(|d| d.to_string());
+            if first.stopped.is_some() {
+                // Stopped before half-way: no window after it.
+                return Ok::<_, Divergence>((first.clone(), first));
+            }
             Ok::<_, Divergence>((first.then(&late), late))
         })
     };
@@ -244,25 +255,34 @@ pub fn tracking(
     let (reversal_part, conventional) = std::thread::scope(|s| {
         let conv = s.spawn(|| baseline.then(|| conventional_run(baseline_motor, logs)));
         let reversal = logged(logs, "reversal", &p.mech, |observer| {
+            // A run that stops (diverges) keeps what it counted up to the stop.
             let mut tracker = Tracker::new(p, traj.clone(), Allocation::Redundant);
-            tracker.run(half, observer)?;
+            let mut stop = tracker.run(half, observer).err();
             let at = tracker.time();
-            let forks: Vec<Tracker> = (0..if failures { motors } else { 0 })
+            let forks: Vec<Tracker> = (0..if failures && stop.is_none() {
+                motors
+            } else {
+                0
+            })
                 .map(|k| {
                     let mut f = tracker.fork();
                     f.fail_motor(k);
                     f
                 })
                 .collect();
-            tracker.run(duration, observer)?;
-            Ok::<_, Divergence>((tracker.stats(), forks, at))
+            if stop.is_none() {
+                stop = tracker.run(duration, observer).err();
+            }
+            let mut stats = tracker.stats();
+            stats.stopped = stop.map(|d| d.to_string());
+            Ok::<_, Divergence>((stats, forks, at))
         });
         (reversal, conv.join().expect("conventional run"))
     });
     let (reversal, forks, failure_time) = reversal_part?;
     let conventional = conventional.transpose()?;
     let (conventional, conventional_late) = conventional.unzip();
-    let (failures, failure_baselines) = if failures {
+    let (failures, failure_baselines) = if failures && !forks.is_empty() {
         progress(&format!(
             "failure: {} runs of {:.3} s from t = {failure_time:.3} s, and the conventional drives of the remaining lines",
             forks.len(),
@@ -310,8 +330,9 @@ fn failure_runs(
     duration: f64,
     baseline_motor: usize,
     conventional: Option<&RunStats>,
-    conventional_run: &(dyn Fn(usize, Option<&LogBook>) -> Result<(RunStats, RunStats), Divergence>
-          + Sync),
+    conventional_run: &(
+         dyn Fn(usize, Option<&LogBook>) -> Result<(RunStats, RunStats), Divergence> + Sync
+     ),
     logs: Option<&LogBook>,
 ) -> Result<(Vec<RunStats>, Vec<RunStats>), Divergence> {
     let motors = p.mech.train.motors.len();

@@ -1,7 +1,7 @@
 //! The verdicts drawn from a verification's runs, each with its measured figure and bound.
 
-use super::Verification;
 use super::Alternative;
+use super::Verification;
 use super::scenarios::{Probes, Structure, Tracking};
 use crate::sim::{Prepared, RunStats};
 use serde::Serialize;
@@ -245,14 +245,26 @@ fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Ver
 pub fn error_ratio(conventional: &RunStats, rbr: &RunStats) -> Verdict {
     let (c, r) = (conventional, rbr);
     let ratio = c.max_error / r.max_error;
+    let stopped: Vec<String> = [("conventional", c), ("RBR", r)]
+        .iter()
+        .filter_map(|(name, s)| {
+            s.stopped
+                .as_ref()
+                .map(|w| format!("the {name} run stopped ({w}); "))
+        })
+        .collect();
     Verdict::new(
         &ERROR_RATIO,
-        ratio >= ERROR_RATIO_BOUND,
+        ratio >= ERROR_RATIO_BOUND && stopped.is_empty(),
         ratio,
         ERROR_RATIO_BOUND,
         format!(
-            "largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
-            c.max_error, r.max_error, c.rms_error, r.rms_error
+            "{}largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
+            stopped.concat(),
+            c.max_error,
+            r.max_error,
+            c.rms_error,
+            r.rms_error
         ),
     )
 }
@@ -323,13 +335,16 @@ pub fn backlash_free(
         .map(|i| (i, r.min_force[i] / preload[i].abs()))
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .unwrap_or((0, f64::NAN));
+    let stopped = r.stopped.as_ref().map_or(String::new(), |why| {
+        format!("the run stopped ({why}); counted up to then: ")
+    });
     let mut v = Verdict::new(
         &BACKLASH_FREE,
-        events == 0 && unloaded.is_empty(),
+        events == 0 && unloaded.is_empty() && r.stopped.is_none(),
         events as f64,
         0.0,
         format!(
-            "contact losses + force reversals over {} meshes in reversal: {events_text} (joint torque reversals {:?}, at least {REVERSALS_REQUIRED} each; meshes never loaded: {unloaded_text}; smallest mesh force {:.3} N; smallest force / that mesh's force under the preload alone {:.2} ({}); backlash {:.1}-{:.1} um; largest error {:.3e} rad)",
+            "{stopped}contact losses + force reversals over {} meshes in reversal: {events_text} (joint torque reversals {:?}, at least {REVERSALS_REQUIRED} each; meshes never loaded: {unloaded_text}; smallest mesh force {:.3} N; smallest force / that mesh's force under the preload alone {:.2} ({}); backlash {:.1}-{:.1} um; largest error {:.3e} rad)",
             r.contact_losses.len(),
             r.torque_reversals,
             min_force,
@@ -343,7 +358,7 @@ pub fn backlash_free(
     v.meshes = event_names.into_iter().chain(unloaded_names).collect();
     // A flank change shows even when the torques barely reverse; without reversals the
     // claim is untested.
-    if v.fails() && events > 0 || fewest_reversals >= REVERSALS_REQUIRED {
+    if v.fails() && (events > 0 || r.stopped.is_some()) || fewest_reversals >= REVERSALS_REQUIRED {
         v
     } else {
         v.not_applicable(format!(
