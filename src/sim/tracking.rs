@@ -438,6 +438,23 @@ pub struct Divergence {
     pub quantity: String,
 }
 
+impl Divergence {
+    /// Whether the run was interrupted (Ctrl-C) rather than diverging.
+    pub fn is_interrupt(&self) -> bool {
+        self.quantity == INTERRUPTED
+    }
+
+    /// A run's outcome as a stop to record: None if it ran to its end, the divergence if it
+    /// diverged; an interruption stays an error (it stops everything).
+    pub fn recorded(run: Result<(), Divergence>) -> Result<Option<Divergence>, Divergence> {
+        match run {
+            Ok(()) => Ok(None),
+            Err(d) if d.is_interrupt() => Err(d),
+            Err(d) => Ok(Some(d)),
+        }
+    }
+}
+
 impl std::fmt::Display for Divergence {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         if self.quantity == INTERRUPTED {

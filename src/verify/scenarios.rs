@@ -233,17 +233,19 @@ pub fn tracking(
         logged(logs, "conventional", &m, |observer| {
             let mut tracker = Tracker::new(&pc, traj.clone(), Allocation::Conventional);
             let mut first = tracker.stats();
-            first.stopped = tracker.run(half, observer).err().map(|d| d.to_string());
+            first.stopped =
+                Divergence::recorded(tracker.run(half, observer))?.map(|d| d.to_string());
             if first.stopped.is_none() {
                 first = tracker.stats();
                 tracker.restart_stats();
             }
-            let stop = first
-                .stopped
-                .is_none()
-                .then(|| tracker.run(duration, observer).err());
+            let stop = if first.stopped.is_none() {
+                Divergence::recorded(tracker.run(duration, observer))?
+            } else {
+                None
+            };
             let mut late = tracker.stats();
-            late.stopped = stop.flatten().map(|d| d.to_string());
+            late.stopped = stop.map(|d| d.to_string());
             if first.stopped.is_some() {
                 // Stopped before half-way: no window after it.
                 return Ok::<_, Divergence>((first.clone(), first));
@@ -257,7 +259,7 @@ pub fn tracking(
         let reversal = logged(logs, "reversal", &p.mech, |observer| {
             // A run that stops (diverges) keeps what it counted up to the stop.
             let mut tracker = Tracker::new(p, traj.clone(), Allocation::Redundant);
-            let mut stop = tracker.run(half, observer).err();
+            let mut stop = Divergence::recorded(tracker.run(half, observer))?;
             let at = tracker.time();
             let forks: Vec<Tracker> = (0..if failures && stop.is_none() {
                 motors
@@ -271,7 +273,7 @@ pub fn tracking(
                 })
                 .collect();
             if stop.is_none() {
-                stop = tracker.run(duration, observer).err();
+                stop = Divergence::recorded(tracker.run(duration, observer))?;
             }
             let mut stats = tracker.stats();
             stats.stopped = stop.map(|d| d.to_string());
