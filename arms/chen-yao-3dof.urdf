@@ -23,7 +23,7 @@
   <joint name="j3" type="revolute">
     <parent link="link2"/><child link="link3"/>
     <origin xyz="0 0 0.2"/><axis xyz="0 1 0"/>
-    <limit lower="-3.1" upper="3.1" effort="20" velocity="10"/>
+    <limit lower="-4.0" upper="4.0" effort="20" velocity="10"/>
   </joint>
   <link name="link3">
     <inertial><origin xyz="0 0 0.125"/><mass value="0.16"/><inertia ixx="2.2e-3" ixy="0" ixz="0" iyy="1.5e-3" iyz="9e-4" izz="9e-4"/></inertial>

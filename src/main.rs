@@ -70,6 +70,11 @@ enum Command {
         /// (the null-space preload multiplier held at 0), backlash:X (every backlash xX).
         #[arg(long, value_name = "FAULT")]
         inject: Vec<String>,
+        /// The plant of the tracking runs: `ideal` (the controller's own model) or
+        /// `realistic` (gear-train friction, encoder quantization, one period of latency,
+        /// a plant 5 % heavier than the model).
+        #[arg(long, value_enum, default_value = "ideal")]
+        plant: PlantProfile,
         #[command(flatten)]
         logs: LogArgs,
     },
@@ -87,9 +92,30 @@ enum Command {
         /// Inject a fault into the plant, as for `rbr verify`.
         #[arg(long, value_name = "FAULT")]
         inject: Vec<String>,
+        /// The plant profile, as for `rbr verify`.
+        #[arg(long, value_enum, default_value = "ideal")]
+        plant: PlantProfile,
         #[command(flatten)]
         logs: LogArgs,
     },
+}
+
+/// The plant profiles `--plant` offers.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum PlantProfile {
+    /// The controller's own model.
+    Ideal,
+    /// Friction, encoders, latency and an inertia mismatch (see the README).
+    Realistic,
+}
+
+impl PlantProfile {
+    fn plant(self) -> rbr::sim::Plant {
+        match self {
+            PlantProfile::Ideal => rbr::sim::Plant::ideal(),
+            PlantProfile::Realistic => rbr::sim::Plant::realistic(),
+        }
+    }
 }
 
 /// Where runs are logged (MCAP, Rerun .rrd, PNG per run).
@@ -269,6 +295,7 @@ fn run(command: Command) -> Result<(), Failure> {
             model: path,
             json,
             inject,
+            plant,
             logs,
         } => {
             let path = match path {
@@ -279,7 +306,8 @@ fn run(command: Command) -> Result<(), Failure> {
             let faults = rbr::cli::inject::faults(&inject, m.dof() + 1)?;
             let d = design::design(&m)?;
             let book = logs.book(&m.name)?;
-            let v = rbr::verify::verify(&m, &d, &faults, &progress(), book.as_ref());
+            let v =
+                rbr::verify::verify(&m, &d, &faults, &plant.plant(), &progress(), book.as_ref());
             let v = match v {
                 Err(rbr::verify::VerifyError::Input(e)) => return Err(Failure::Input(e)),
                 Err(rbr::verify::VerifyError::Divergence(d)) => Err(format!("{d}")),
@@ -292,6 +320,7 @@ fn run(command: Command) -> Result<(), Failure> {
             scenario,
             json,
             inject,
+            plant,
             logs,
         } => {
             let file = if mechanism.is_dir() {
@@ -302,8 +331,15 @@ fn run(command: Command) -> Result<(), Failure> {
             let mech = rbr::train::mechanism::load(&file)?;
             let faults = rbr::cli::inject::faults(&inject, mech.train.motors.len())?;
             let book = logs.book(&mech.name)?;
-            let v = rbr::verify::simulate(&mech, scenario, &faults, &progress(), book.as_ref())
-                .map_err(|d| d.to_string());
+            let v = rbr::verify::simulate(
+                &mech,
+                scenario,
+                &faults,
+                &plant.plant(),
+                &progress(),
+                book.as_ref(),
+            )
+            .map_err(|d| d.to_string());
             finish(v, book, json)
         }
         Command::Structures {

@@ -541,3 +541,54 @@ fn simulate_rejects_bad_mechanism_files_with_exit_2() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn the_realistic_plant_changes_the_runs_and_is_reported() {
+    // The same mechanism and trajectory on the ideal and the realistic plant: friction,
+    // encoders, latency and a 5 % heavier plant must make the tracking error larger, and
+    // the report states the profile.
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::paper_mechanism(dir.path());
+    let run = |plant: &str| {
+        let o = rbr(&[
+            "simulate",
+            out.to_str().unwrap(),
+            "--scenario",
+            "reversal",
+            "--plant",
+            plant,
+            "--json",
+            "--no-log",
+        ]);
+        let json: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("JSON");
+        (o, json)
+    };
+    let (_, ideal) = run("ideal");
+    let (o, real) = run("realistic");
+    let error = |j: &serde_json::Value| j["tracking"]["reversal"]["max_error"].as_f64().unwrap();
+    assert!(
+        error(&real) > 1.2 * error(&ideal),
+        "realistic {} vs ideal {}",
+        error(&real),
+        error(&ideal)
+    );
+    assert_eq!(real["plant"]["latency"], 1);
+    assert_eq!(real["plant"]["inertia_error"], 0.05);
+    assert_eq!(ideal["plant"]["latency"], 0);
+    let list = verdicts(&o);
+    exits_by_the_verdicts(&o, &list);
+    let text = rbr(&[
+        "simulate",
+        out.to_str().unwrap(),
+        "--scenario",
+        "reversal",
+        "--plant",
+        "realistic",
+        "--no-log",
+    ]);
+    assert!(
+        stdout(&text).contains("plant (--plant realistic"),
+        "{}",
+        stdout(&text)
+    );
+}

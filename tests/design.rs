@@ -381,7 +381,8 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
                 free: vec![],
                 gear_match: true,
                 gears: Default::default(),
-                ratings: vec![],
+                torque_max: None,
+                preload_fraction: 0.05,
             };
             tried += 1;
             let d = design::design(&m).unwrap_or_else(|e| panic!("{}: {e}", p.label));

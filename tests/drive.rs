@@ -146,3 +146,13 @@ fn distribution_gives_the_joint_torques_with_every_motor_preloaded() {
         assert_eq!(dist.saturated, expect);
     }
 }
+
+#[test]
+fn encoders_read_to_their_count() {
+    use rbr::sim::Plant;
+    let step = 2.0 * std::f64::consts::PI / 16384.0;
+    assert_eq!(Plant::quantize(0.3, 0), 0.3, "no encoder: exact");
+    let q = Plant::quantize(0.3, 16384);
+    assert!((q - 0.3).abs() <= step / 2.0 && q != 0.3);
+    assert_eq!(Plant::quantize(q, 16384), q, "a reading reads as itself");
+}

@@ -404,7 +404,15 @@ fn skew_and_oblique_axes_get_their_stages() {
     let pairs = arm::axis_pairs(&arm, &q, &m.axis_tolerances);
     assert_eq!(pairs[0].relation, AxisRelation::Intersecting);
     assert!(!pairs[0].perpendicular);
-    let t = train::layout(&d, &arm, &q, &m.gears, &m.ratings, &m.axis_tolerances).unwrap();
+    let t = train::layout(
+        &d,
+        &arm,
+        &q,
+        &m.gears,
+        &m.ratings(&d.a()),
+        &m.axis_tolerances,
+    )
+    .unwrap();
     let graph = train::structure_matrix(&arm, &q, &t).unwrap();
     let realized = train::realized_structure_matrix(arm.dof(), &t);
     assert!((&graph - &realized).amax() / realized.amax() <= 1e-12);
@@ -414,7 +422,15 @@ fn skew_and_oblique_axes_get_their_stages() {
         arm::axis_pairs(&arm, &q, &m.axis_tolerances)[0].relation,
         AxisRelation::Skew
     );
-    let t = train::layout(&d, &arm, &q, &m.gears, &m.ratings, &m.axis_tolerances).unwrap();
+    let t = train::layout(
+        &d,
+        &arm,
+        &q,
+        &m.gears,
+        &m.ratings(&d.a()),
+        &m.axis_tolerances,
+    )
+    .unwrap();
     let graph = train::structure_matrix(&arm, &q, &t).unwrap();
     let realized = train::realized_structure_matrix(arm.dof(), &t);
     assert!((&graph - &realized).amax() / realized.amax() <= 1e-12);
@@ -432,7 +448,15 @@ fn an_axis_pair_no_stage_handles_is_named() {
     let small = pairs[0].angle.min(std::f64::consts::PI - pairs[0].angle);
     assert!(small < 5f64.to_radians(), "{:.2} deg", small.to_degrees());
     assert_eq!(pairs[0].relation, AxisRelation::Intersecting);
-    let e = train::layout(&d, &arm, &q, &m.gears, &m.ratings, &m.axis_tolerances).unwrap_err();
+    let e = train::layout(
+        &d,
+        &arm,
+        &q,
+        &m.gears,
+        &m.ratings(&d.a()),
+        &m.axis_tolerances,
+    )
+    .unwrap_err();
     assert!(
         e.message.contains("joints 1 and 2") && e.message.contains("shaft angle"),
         "{}",
@@ -448,7 +472,15 @@ fn an_axis_pair_no_stage_handles_is_named() {
     };
     let pairs = arm::axis_pairs(&arm, &q, &m.axis_tolerances);
     assert_eq!(pairs[0].relation, AxisRelation::Coaxial);
-    let e = train::layout(&d, &arm, &q, &m.gears, &m.ratings, &m.axis_tolerances).unwrap_err();
+    let e = train::layout(
+        &d,
+        &arm,
+        &q,
+        &m.gears,
+        &m.ratings(&d.a()),
+        &m.axis_tolerances,
+    )
+    .unwrap_err();
     assert!(
         e.message.contains("one line") && e.message.contains("joints 1 and 2"),
         "{}",
@@ -541,10 +573,19 @@ fn documented_defaults_hold_with_or_without_their_table() {
             (12, 150, 3)
         );
         assert_eq!(m.gears.teeth.tolerance, 0.005);
+        // No torque_max: the largest common limit keeping each joint within its URDF
+        // effort (planar-2dof: 50 and 30 N m), `min_j effort_j / sum_k |A_jk|`.
+        assert!(m.torque_max.is_none() && m.preload_fraction == 0.05);
+        let d = rbr::design::design(m).unwrap();
+        let a = d.a();
+        let expect = (0..2)
+            .map(|j| [50.0, 30.0][j] / a.row(j).iter().map(|x| x.abs()).sum::<f64>())
+            .fold(f64::INFINITY, f64::min);
         assert!(
-            m.ratings
+            m.ratings(&a)
                 .iter()
-                .all(|r| r.torque_max == 1.0 && (r.preload - 0.05).abs() < 1e-15)
+                .all(|r| r.torque_max == expect && (r.preload - 0.05 * expect).abs() < 1e-15),
+            "{expect}"
         );
         assert_eq!(m.axis_tolerances, AxisTolerances::default());
         assert_eq!(
@@ -596,6 +637,21 @@ fn model_errors_for_the_chain_name_the_model_field() {
     );
     let e = rbr::model::load(&path).unwrap_err().to_string();
     assert!(e.contains("primary.axis_angle_tolerance"), "{e}");
+    // A posture outside the URDF's joint limits (UR5e: +-2 pi) is named with the limits.
+    let path = model_with(
+        dir.path(),
+        &t,
+        "tip = \"forearm_link\"\nposture = [0, 7, 0]",
+        4,
+    );
+    let e = rbr::model::load(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("primary.posture")
+            && e.contains(
+                "posture angle 2 = 7 rad is outside joint `shoulder_lift_joint`'s limits"
+            ),
+        "{e}"
+    );
     // Through the command line: exit code 2, the file and field named.
     let o = Command::new(env!("CARGO_BIN_EXE_rbr"))
         .args([

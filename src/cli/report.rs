@@ -513,6 +513,24 @@ fn conditions(v: &crate::verify::Verification) -> String {
             );
         }
     }
+    if !v.plant.is_ideal() {
+        let p = &v.plant;
+        s += &format!(
+            "  plant (--plant realistic; the controller keeps its model): mesh loss {:.1} % per mesh, bearing friction coefficient {} at {} x the smallest pitch radius{}, {}-count joint and {}-count motor encoders, {} controller period(s) of latency, plant {:+.0} % heavier than the model\n",
+            p.mesh_loss * 100.0,
+            p.bearing_friction,
+            crate::sim::plant::BORE_RATIO,
+            if p.bearing_viscous {
+                ", grease drag"
+            } else {
+                ""
+            },
+            p.joint_counts,
+            p.motor_counts,
+            p.latency,
+            p.inertia_error * 100.0
+        );
+    }
     if v.faults.any() {
         s += &format!(
             "  INJECTED FAULT (plant changed, controller not told): {}
@@ -622,6 +640,15 @@ pub fn run_verdicts(v: &crate::verify::Verification, run: &str) -> String {
         v.backlash.0 * 1e6,
         v.backlash.1 * 1e6
     );
+    if v.faults.any() {
+        s += &format!(
+            "INJECTED FAULT (plant changed, controller not told): {}\n\n",
+            faults(&v.faults)
+        );
+    }
+    if !v.plant.is_ideal() {
+        s += "plant: realistic (friction, encoders, latency, inertia mismatch; see the README)\n\n";
+    }
     let own: Vec<_> = v.verdicts.iter().filter(|x| x.concerns(run)).collect();
     if own.is_empty() {
         s += "no verdict is drawn from this run alone\n";

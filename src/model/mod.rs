@@ -38,14 +38,50 @@ pub struct Model {
     pub gear_match: bool,
     /// Gear-train layout choices.
     pub gears: GearSettings,
-    /// Torque limit and preload of each motor.
-    pub ratings: Vec<MotorRating>,
+    /// Torque limit of each motor as the model gives it, N m (None: from the URDF's
+    /// `effort` limits, see [`Model::ratings`]).
+    pub torque_max: Option<Vec<f64>>,
+    /// Preload as a fraction of each motor's torque limit.
+    pub preload_fraction: f64,
 }
+
+/// Torque limit of every motor when neither the model nor the URDF's `effort` gives one, N m.
+pub const DEFAULT_TORQUE_MAX: f64 = 1.0;
 
 impl Model {
     /// Number of joints.
     pub fn dof(&self) -> usize {
         self.m_p.nrows()
+    }
+
+    /// Torque limit and preload of each motor of a drive with structure matrix `a`: the
+    /// limits the model gives; otherwise, where every joint of the URDF chain states an
+    /// `effort` limit (N m, > 0), the largest common limit with which no joint's torque
+    /// `sum_k |A_jk| xi_max` exceeds its effort, `min_j effort_j / sum_k |A_jk|`; otherwise
+    /// [`DEFAULT_TORQUE_MAX`].
+    pub fn ratings(&self, a: &DMatrix<f64>) -> Vec<MotorRating> {
+        let limits = self.torque_max.clone().unwrap_or_else(|| {
+            vec![self.effort_torque_max(a).unwrap_or(DEFAULT_TORQUE_MAX); a.ncols()]
+        });
+        limits
+            .iter()
+            .map(|&t| MotorRating {
+                torque_max: t,
+                preload: self.preload_fraction * t,
+            })
+            .collect()
+    }
+
+    /// `min_j effort_j / sum_k |A_jk|` (N m), if every joint states an effort.
+    pub fn effort_torque_max(&self, a: &DMatrix<f64>) -> Option<f64> {
+        let (arm, _) = self.arm.as_ref()?;
+        let effort: Vec<f64> = arm.joints.iter().map(|j| j.limit[2]).collect();
+        if effort.len() != a.nrows() || effort.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
+            return None;
+        }
+        (0..a.nrows())
+            .map(|j| effort[j] / a.row(j).iter().map(|x| x.abs()).sum::<f64>())
+            .reduce(f64::min)
     }
 }
 
@@ -141,6 +177,23 @@ fn primary_inertia(p: &PrimarySection, base: &Path) -> Result<PrimaryParts> {
             }
             if q.iter().any(|v| !v.is_finite()) {
                 return Err(InputError::new("angles must be finite numbers (rad)").field("primary.posture"));
+            }
+            // A URDF writes no limit as lower >= upper (continuous joints, or 0 0).
+            if let Some((j, joint)) = arm.joints.iter().enumerate().find(|(j, joint)| {
+                let [lower, upper, ..] = joint.limit;
+                lower < upper && !(lower..=upper).contains(&q[*j])
+            }) {
+                return Err(InputError::new(format!(
+                    "posture angle {} = {} rad is outside joint `{}`'s limits [{}, {}] in {}",
+                    j + 1,
+                    q[j],
+                    joint.name,
+                    joint.limit[0],
+                    joint.limit[1],
+                    path.display()
+                ))
+                .field("primary.posture")
+                .fix("give a posture inside the joint limits, or correct the URDF's <limit>"));
             }
             let m = arm.mass_matrix(&q);
             check_mass_matrix(&m).map_err(|e| e.field("primary.urdf").in_file(&path))?;
@@ -241,12 +294,10 @@ fn validate(file: ModelFile, base: &Path) -> Result<Model> {
             .field(field));
         }
     }
-    let torque_max = file
-        .motors
-        .torque_max
-        .clone()
-        .unwrap_or_else(|| vec![1.0; k]);
-    if torque_max.len() != k || torque_max.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+    let torque_max = file.motors.torque_max.clone();
+    if let Some(t) = &torque_max
+        && (t.len() != k || t.iter().any(|t| !(t.is_finite() && *t > 0.0)))
+    {
         return Err(InputError::new(format!(
             "expected {k} positive torques (N m), one per motor"
         ))
@@ -260,17 +311,11 @@ fn validate(file: ModelFile, base: &Path) -> Result<Model> {
         );
     }
     check_gears(&file.gears)?;
-    let ratings = torque_max
-        .iter()
-        .map(|&t| MotorRating {
-            torque_max: t,
-            preload: fraction * t,
-        })
-        .collect();
     Ok(Model {
         path: PathBuf::new(),
         gears: file.gears.clone(),
-        ratings,
+        torque_max,
+        preload_fraction: fraction,
         name: file.name,
         m_p,
         arm,

@@ -46,6 +46,8 @@ pub(super) struct Controller {
     pub(super) hold_lead: f64,
     /// An injected fault: the null-space multiplier held at 0.
     pub(super) no_preload: bool,
+    /// The model's inertias and masses over the plant's (1 / (1 + inertia error)).
+    pub(super) model_scale: f64,
 }
 
 /// What the controller asks for at one update.
@@ -113,6 +115,7 @@ impl Controller {
             rotor_coord,
             hold_lead: control_period / 2.0,
             no_preload: c.faults.no_preload,
+            model_scale: 1.0 / (1.0 + c.plant.inertia_error),
             a,
         }
     }
@@ -163,7 +166,7 @@ impl Controller {
         let (dq, dv, _) = traj.at(t);
         let desired = DVector::from_column_slice(&mech.posture) + dq;
         let acc = da + (&desired - q) * self.kp + (dv - v) * self.kd;
-        let (tau, inertia) = rigid_torques(mech, gravity, q, v, &acc);
+        let (tau, inertia) = rigid_torques(mech, gravity, q, v, &acc, self.model_scale);
         (tau, inertia, desired)
     }
 
@@ -198,13 +201,15 @@ impl Controller {
 
 /// Joint torques (N m) of the rigid-mesh model for joint accelerations `acc` (rad/s^2) at
 /// posture q (rad) and rates v (rad/s), and every gear's inertia torque for `acc` (N m
-/// about its axis): `M_tot acc + c(q, v) + D v - gravity`, D the URDF's joint damping.
+/// about its axis): `s (M_tot acc + c(q, v) - gravity) + D v`, D the URDF's joint damping,
+/// s the model's inertias over the plant's (1 when the model is exact).
 fn rigid_torques(
     mech: &Mechanism,
     gravity: &Vector3<f64>,
     q: &DVector<f64>,
     v: &DVector<f64>,
     acc: &DVector<f64>,
+    model_scale: f64,
 ) -> (DVector<f64>, Vec<f64>) {
     let qs = q.as_slice();
     let rates = train::gear_rates(&mech.arm, qs, &mech.train).expect("analysed train");
@@ -218,18 +223,19 @@ fn rigid_torques(
             .zip(v.iter())
             .map(|(j, w)| j.damping * w),
     );
-    let tau = m_tot * acc
+    let tau = (m_tot * acc
         + train::velocity_torques(&mech.arm, qs, v.as_slice(), &mech.train)
             .expect("analysed train")
-        + damping
-        - world::gravity_torques(mech, qs, gravity);
+        - world::gravity_torques(mech, qs, gravity))
+        * model_scale
+        + damping;
     let spin = crate::sim::drive_train::gear_spin_rates(mech, qs, rates) * acc;
     let inertia = mech
         .train
         .gears
         .iter()
         .enumerate()
-        .map(|(g, gear)| gear.inertia[2] * spin[g])
+        .map(|(g, gear)| model_scale * gear.inertia[2] * spin[g])
         .collect();
     (tau, inertia)
 }

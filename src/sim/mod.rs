@@ -15,6 +15,7 @@
 mod controller;
 pub mod drive;
 pub mod drive_train;
+pub mod plant;
 mod prepare;
 mod probe;
 mod tracking;
@@ -22,6 +23,7 @@ mod trajectory;
 pub mod world;
 
 pub use controller::Allocation;
+pub use plant::Plant;
 pub use prepare::{Conditions, Faults, Modes, Prepared, conventional, mesh_modes, without_motor};
 pub use probe::{Probe, probe};
 pub use tracking::{

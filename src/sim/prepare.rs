@@ -29,6 +29,9 @@ pub struct Conditions {
     pub preload_hold: f64,
     /// Faults injected into the plant (the controller is not told).
     pub faults: Faults,
+    /// How the plant departs from the controller's model (friction, sensors, latency,
+    /// inertia).
+    pub plant: crate::sim::Plant,
 }
 
 /// Faults injected into the plant, the controller not told: the negative controls that
@@ -75,6 +78,7 @@ impl Default for Conditions {
             mode_margin: 20.0,
             preload_hold: 0.05,
             faults: Faults::default(),
+            plant: crate::sim::Plant::ideal(),
         }
     }
 }

@@ -138,6 +138,19 @@ pub struct Tracker<'a> {
     squared_error: f64,
     updates: usize,
     stats: RunStats,
+    /// The plant's departures from the model: friction, sensors, latency.
+    sensing: Sensing,
+}
+
+/// What the realistic plant adds to a run: the train's friction, the encoders' last
+/// readings and the commands still on their way to the motors.
+#[derive(Clone)]
+struct Sensing {
+    friction: Option<std::sync::Arc<crate::sim::plant::Friction>>,
+    /// Last rotor angle each motor encoder read (rad), for the rate by differencing.
+    rotor_angles: Option<Vec<f64>>,
+    /// Motor commands issued but not yet applied (oldest first).
+    pending: std::collections::VecDeque<DVector<f64>>,
 }
 
 /// A world at the design posture with every mesh at its static deflection for the motor
@@ -205,6 +218,16 @@ impl<'a> Tracker<'a> {
             squared_error: 0.0,
             updates: 0,
             stats: RunStats::new(n, meshes),
+            sensing: Sensing {
+                friction: (!prepared.conditions.plant.is_ideal()).then(|| {
+                    std::sync::Arc::new(crate::sim::plant::Friction::new(
+                        mech,
+                        &prepared.conditions.gravity,
+                    ))
+                }),
+                rotor_angles: None,
+                pending: std::collections::VecDeque::new(),
+            },
             prepared,
             trajectory,
             world,
@@ -238,6 +261,7 @@ impl<'a> Tracker<'a> {
         fork.motors = self.motors.clone();
         fork.applied = self.applied.clone();
         fork.edges = self.edges.clone();
+        fork.sensing = self.sensing.clone();
         fork
     }
 
@@ -268,10 +292,16 @@ impl<'a> Tracker<'a> {
             let loads = self.drive.loads(&p, &v);
             if self.step % self.every == 0 {
                 let q = p.rows(0, n).into_owned();
-                let qd = self.controller.joint_rates(&v);
-                let (tau, inertia, desired) =
-                    self.controller
-                        .joint_torques(mech, &c.gravity, &self.trajectory, &q, &qd, t);
+                let (q_read, v_read) = self.read_sensors(&p, &v);
+                let qd = self.controller.joint_rates(&v_read);
+                let (tau, inertia, desired) = self.controller.joint_torques(
+                    mech,
+                    &c.gravity,
+                    &self.trajectory,
+                    &q_read,
+                    &qd,
+                    t,
+                );
                 let xi = self.controller.distribute(
                     mech,
                     &tau,
@@ -280,7 +310,14 @@ impl<'a> Tracker<'a> {
                     c.preload_hold,
                 );
                 self.command = Command { tau, xi, desired };
-                self.update_motors();
+                // The command takes effect `latency` updates later.
+                self.sensing.pending.push_back(self.command.xi.clone());
+                let effective = if self.sensing.pending.len() > c.plant.latency {
+                    self.sensing.pending.pop_front().expect("queued")
+                } else {
+                    self.sensing.pending.front().expect("queued").clone()
+                };
+                self.update_motors(&effective);
                 let error = &q - &self.command.desired;
                 if error.amax() > self.stats.max_error {
                     self.stats.max_error = error.amax();
@@ -303,14 +340,52 @@ impl<'a> Tracker<'a> {
             self.count_mesh_states(&loads);
             self.world
                 .apply_drive(&self.drive, &mech.train, &loads, &self.applied);
+            if let Some(f) = &self.sensing.friction {
+                f.apply(&c.plant, &mut self.world, &v, &loads, dt);
+            }
             self.world.step();
             self.step += 1;
         }
         Ok(())
     }
 
-    fn update_motors(&mut self) {
-        let xi = &self.command.xi;
+    /// Joint angles and generalized rates as the controller reads them: the joint
+    /// encoders' quantized angles, and each rotor's rate from its quantized angle
+    /// differenced over one controller period (exact without encoders).
+    fn read_sensors(&mut self, p: &DVector<f64>, v: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
+        let plant = &self.prepared.conditions.plant;
+        let n = self.prepared.mech.arm.dof();
+        let q = DVector::from_iterator(
+            n,
+            p.iter()
+                .take(n)
+                .map(|&x| crate::sim::Plant::quantize(x, plant.joint_counts)),
+        );
+        if plant.motor_counts == 0 {
+            return (q, v.clone());
+        }
+        let period = self.every as f64 * self.prepared.dt;
+        let angles: Vec<f64> = self
+            .controller
+            .rotor_coord
+            .iter()
+            .map(|&i| crate::sim::Plant::quantize(p[i], plant.motor_counts))
+            .collect();
+        let mut rates = v.clone();
+        if let Some(last) = &self.sensing.rotor_angles {
+            for (k, &i) in self.controller.rotor_coord.iter().enumerate() {
+                rates[i] = (angles[k] - last[k]) / period;
+            }
+        } else {
+            for &i in &self.controller.rotor_coord {
+                rates[i] = 0.0;
+            }
+        }
+        self.sensing.rotor_angles = Some(angles);
+        (q, rates)
+    }
+
+    fn update_motors(&mut self, xi: &DVector<f64>) {
         let limit = &self.controller.limit;
         self.stats.saturated += usize::from((0..xi.len()).any(|k| xi[k].abs() > limit[k]));
         for (k, m) in self.motors.iter().enumerate() {

@@ -102,6 +102,8 @@ pub struct Verification {
     pub reversal: Option<ReversalPlan>,
     /// Faults injected into the plant (negative controls).
     pub faults: sim::Faults,
+    /// The plant profile of the tracking runs.
+    pub plant: sim::Plant,
     /// The gear-aware match the verified design came from (None: the rotor-only match).
     pub gear_match: Option<crate::train::matching::GearMatch>,
     /// The verdicts.
@@ -128,6 +130,10 @@ pub struct RunVerdicts<'a> {
     pub backlash: (f64, f64),
     /// Mesh modes as simulated, Hz.
     pub simulated_modes: &'a sim::Modes,
+    /// Faults injected into the plant (negative controls).
+    pub faults: &'a sim::Faults,
+    /// The plant profile.
+    pub plant: &'a sim::Plant,
     /// The verdicts drawn from this run.
     pub verdicts: Vec<&'a Verdict>,
 }
@@ -143,6 +149,8 @@ impl<'a> RunVerdicts<'a> {
             bandwidth: v.bandwidth,
             backlash: v.backlash,
             simulated_modes: &v.simulated_modes,
+            faults: &v.faults,
+            plant: &v.plant,
             verdicts: v.verdicts.iter().filter(|x| x.concerns(run)).collect(),
         }
     }
@@ -169,6 +177,7 @@ pub fn verify(
     model: &crate::model::Model,
     design: &Design,
     faults: &sim::Faults,
+    plant: &sim::Plant,
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Verification, VerifyError> {
@@ -183,6 +192,7 @@ pub fn verify(
         &mech,
         &Conditions {
             faults: faults.clone(),
+            plant: plant.clone(),
             ..Conditions::default()
         },
     );
@@ -204,8 +214,69 @@ pub fn verify(
         progress,
     )?);
     v.verdicts = verdicts(&v, &p);
+    restoring_preload(&mut v, &p, progress)?;
     v.wall_time = start.elapsed().as_secs_f64();
     Ok(v)
+}
+
+/// Preload fractions (of each motor's limit) tried when backlash-free fails on a
+/// non-ideal plant, up to the largest a model may ask for (`motors.preload_fraction` <= 0.10).
+const PRELOAD_STEPS: [f64; 2] = [0.075, 0.1];
+
+/// Where backlash-free fails on a non-ideal plant: rerun `reversal` with larger preloads
+/// and say in its detail which (if any) restores it.
+fn restoring_preload(
+    v: &mut Verification,
+    p: &Prepared,
+    progress: &dyn Fn(&str),
+) -> Result<(), Divergence> {
+    let Some(t) = &v.tracking else { return Ok(()) };
+    let Some(bf) = v.verdicts.iter().position(|x| x.name == "backlash-free") else {
+        return Ok(());
+    };
+    if p.conditions.plant.is_ideal() || !v.verdicts[bf].fails() {
+        return Ok(());
+    }
+    let current = p
+        .mech
+        .train
+        .motors
+        .iter()
+        .map(|m| m.preload / m.torque_max)
+        .fold(0.0, f64::max);
+    let mut note = format!(
+        "; no preload up to {:.0} % of the limit restores it",
+        PRELOAD_STEPS[PRELOAD_STEPS.len() - 1] * 100.0
+    );
+    for fraction in PRELOAD_STEPS.iter().copied().filter(|&f| f > current) {
+        progress(&format!(
+            "reversal with the preload at {:.1} % of each motor's limit",
+            fraction * 100.0
+        ));
+        let mut mech = p.mech.clone();
+        for m in &mut mech.train.motors {
+            m.preload = fraction * m.torque_max;
+        }
+        let prepared = Prepared { mech, ..p.clone() };
+        let r = sim::track(
+            &prepared,
+            t.plan.trajectory.clone(),
+            sim::Allocation::Redundant,
+            t.plan.duration,
+        )?;
+        let events: usize =
+            r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
+        if events == 0 && r.stopped.is_none() {
+            note = format!(
+                "; a preload of {:.1} % of each motor's limit (now {:.1} %) restores it on this plant",
+                fraction * 100.0,
+                current * 100.0
+            );
+            break;
+        }
+    }
+    v.verdicts[bf].detail += &note;
+    Ok(())
 }
 
 /// The designs the capacity verdict compares with, each measured by `accel` on equal
@@ -283,6 +354,7 @@ pub fn simulate(
     mech: &Mechanism,
     scenario: Scenario,
     faults: &sim::Faults,
+    plant: &sim::Plant,
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Verification, Divergence> {
@@ -291,6 +363,7 @@ pub fn simulate(
         mech,
         &Conditions {
             faults: faults.clone(),
+            plant: plant.clone(),
             ..Conditions::default()
         },
     );
@@ -357,6 +430,7 @@ impl Verification {
             alternatives: None,
             reversal: None,
             faults: p.conditions.faults.clone(),
+            plant: p.conditions.plant.clone(),
             gear_match: None,
             verdicts: Vec::new(),
             wall_time: 0.0,

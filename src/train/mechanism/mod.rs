@@ -56,7 +56,7 @@ impl Mechanism {
             &arm,
             &posture,
             &model.gears,
-            &model.ratings,
+            &model.ratings(&design.a()),
             &model.axis_tolerances,
         )
             .map_err(|e| InputError::new(e.message).in_file(&model.path).field("gears").fix("change the tooth limits, tolerance, modules or idler count in [gears], or the arm's geometry"))?;
