@@ -27,7 +27,8 @@
 //!                 force elements      meshes with backlash, motors     sim/drive.rs, drive_train.rs
 //!                 rapier world        one multibody, every gear        sim/world.rs
 //!                 runs                conditions, controller, tracker  sim/prepare.rs, controller.rs,
-//!                                     probes                           tracking.rs, probe.rs
+//!                                     probes, realistic plant          tracking.rs, probe.rs,
+//!                                                                      plant.rs
 //!  logs         runs' samples                 MCAP, .rrd, PNG            logs/
 //!  verify       Model + Design, or Mechanism  Verification (verdicts)    verify/
 //!  cli          every artifact                reports, output folders    cli/, main.rs
