@@ -488,6 +488,15 @@ fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
         .as_f64()
         .unwrap();
     assert!((peak - rbr::verify::REVERSAL_TORQUE).abs() < 0.01, "{peak}");
+    // Each run reports its time step, steps, simulated and wall time.
+    let timing = &json["tracking"]["reversal"]["timing"];
+    let (dt, steps) = (
+        timing["dt_s"].as_f64().unwrap(),
+        timing["steps"].as_f64().unwrap(),
+    );
+    assert!(dt > 0.0 && steps > 1000.0, "{timing}");
+    assert!((timing["simulated_s"].as_f64().unwrap() - dt * steps).abs() < 1e-9 * steps);
+    assert!(timing["wall_s"].as_f64().unwrap() > 0.0, "{timing}");
     // The URDF file itself works too; an unknown scenario is refused by the parser.
     let urdf = out.join("mechanism.urdf");
     let o = rbr(&["simulate", urdf.to_str().unwrap(), "--scenario", "sideways"]);

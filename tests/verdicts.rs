@@ -19,6 +19,7 @@ fn run(contact_losses: usize, min_force: [f64; 3], reversals: usize) -> RunStats
         saturated: 0,
         peak_torque_fraction: 0.6,
         stopped: None,
+        timing: Default::default(),
     }
 }
 
@@ -141,6 +142,7 @@ fn probes(error: f64, capacity: f64) -> Probes {
         capacity_measured: capacity,
         capacity_theory: capacity,
         acceleration_error: error,
+        timing: vec![],
     }
 }
 
@@ -150,6 +152,7 @@ fn probe_verdicts_fail_past_one_percent() {
         measured: vec![],
         designed: vec![],
         deviation: d,
+        timing: vec![],
     };
     assert!(structure_verdict(&s(0.004)).holds());
     assert!(structure_verdict(&s(0.012)).fails());

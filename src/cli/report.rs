@@ -541,6 +541,43 @@ fn conditions(v: &crate::verify::Verification) -> String {
     s
 }
 
+/// Each run's steps, simulated and wall time, and how fast it ran against real time.
+fn runs(v: &crate::verify::Verification) -> String {
+    let mut list: Vec<(String, &crate::sim::RunTiming)> = Vec::new();
+    if let Some(t) = &v.tracking {
+        list.push(("reversal".into(), &t.reversal.timing));
+        if let Some(c) = &t.conventional {
+            list.push(("conventional".into(), &c.timing));
+        }
+        for (k, f) in t.failures.iter().flatten().enumerate() {
+            list.push((format!("failure-motor{}", k + 1), &f.timing));
+        }
+    }
+    for (family, timing) in [
+        ("accel", v.accel.as_ref().map(|a| &a.timing)),
+        ("structure", v.structure.as_ref().map(|s| &s.timing)),
+    ] {
+        for (k, t) in timing.into_iter().flatten().enumerate() {
+            list.push((format!("{family}-motor{}", k + 1), t));
+        }
+    }
+    if list.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from("\nRuns (dt, steps, simulated, wall, simulated / wall):\n");
+    for (name, t) in list {
+        s += &format!(
+            "  {name:<18} {:.3e} s  {:>9} steps  {:.3} s  {:.2} s wall  {:.3}x real time\n",
+            t.dt_s,
+            t.steps,
+            t.simulated_s,
+            t.wall_s,
+            t.simulated_s / t.wall_s.max(f64::MIN_POSITIVE)
+        );
+    }
+    s
+}
+
 /// The injected faults in the words of `--inject`.
 pub fn faults(f: &crate::sim::Faults) -> String {
     let mut parts = Vec::new();
@@ -588,6 +625,7 @@ pub fn verification(v: &crate::verify::Verification) -> String {
             s += &format!("  not applicable: {}\n", x.reason);
         }
     }
+    s += &runs(v);
     if let Some(gm) = &v.gear_match {
         s += "\n";
         s += &gear_match(gm);

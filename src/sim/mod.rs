@@ -27,6 +27,6 @@ pub use plant::Plant;
 pub use prepare::{Conditions, Faults, Modes, Prepared, conventional, mesh_modes, without_motor};
 pub use probe::{Probe, probe};
 pub use tracking::{
-    Divergence, RigidPreview, RunStats, Sample, Tracker, interrupt, rigid_preview, track,
+    Divergence, RigidPreview, RunStats, RunTiming, Sample, Tracker, interrupt, rigid_preview, track,
 };
 pub use trajectory::Sinusoid;

@@ -23,6 +23,8 @@ pub struct Probe {
     pub acceleration: Option<Vec<f64>>,
     /// Held joints: average holding torque that balances the probe, N m.
     pub holding_torque: Option<Vec<f64>>,
+    /// Time step, steps, simulated and wall time.
+    pub timing: super::RunTiming,
 }
 
 /// Largest joint excursion a free probe may cause over its fit, rad: M changes by about
@@ -64,6 +66,7 @@ pub fn probe(
     held: bool,
     observer: &mut dyn FnMut(&Sample),
 ) -> Result<Probe, Divergence> {
+    let wall = std::time::Instant::now();
     let mech = &p.mech;
     let c = &p.conditions;
     let n = mech.arm.dof();
@@ -177,5 +180,11 @@ pub fn probe(
             rhs.iter().map(|r| (inv * r)[0]).collect()
         }),
         holding_torque: held.then(|| (holding / averaged).iter().copied().collect()),
+        timing: super::RunTiming {
+            dt_s: p.dt,
+            steps,
+            simulated_s: steps as f64 * p.dt,
+            wall_s: wall.elapsed().as_secs_f64(),
+        },
     })
 }

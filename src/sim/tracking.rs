@@ -32,6 +32,31 @@ pub struct Sample<'a> {
     pub meshes: &'a [MeshLoad],
 }
 
+/// How long a run took, simulated and on the wall.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RunTiming {
+    /// Time step, s.
+    pub dt_s: f64,
+    /// Steps taken.
+    pub steps: usize,
+    /// Simulated time, s.
+    pub simulated_s: f64,
+    /// Wall time, s.
+    pub wall_s: f64,
+}
+
+impl RunTiming {
+    /// This run followed by `later`: steps and times added.
+    pub fn then(&self, later: &RunTiming) -> RunTiming {
+        RunTiming {
+            dt_s: self.dt_s,
+            steps: self.steps + later.steps,
+            simulated_s: self.simulated_s + later.simulated_s,
+            wall_s: self.wall_s + later.wall_s,
+        }
+    }
+}
+
 /// What a run measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunStats {
@@ -58,6 +83,8 @@ pub struct RunStats {
     /// Why the run stopped before its end, if it did (its statistics then cover the run
     /// up to the stop).
     pub stopped: Option<String>,
+    /// Time step, steps, simulated and wall time.
+    pub timing: RunTiming,
 }
 
 impl RunStats {
@@ -90,6 +117,7 @@ impl RunStats {
             saturated: self.saturated + later.saturated,
             peak_torque_fraction: self.peak_torque_fraction.max(later.peak_torque_fraction),
             stopped: self.stopped.clone().or_else(|| later.stopped.clone()),
+            timing: self.timing.then(&later.timing),
         }
     }
 
@@ -106,6 +134,7 @@ impl RunStats {
             saturated: 0,
             peak_torque_fraction: 0.0,
             stopped: None,
+            timing: RunTiming::default(),
         }
     }
 }
@@ -140,6 +169,8 @@ pub struct Tracker<'a> {
     stats: RunStats,
     /// The plant's departures from the model: friction, sensors, latency.
     sensing: Sensing,
+    /// Wall time spent in [`Tracker::run`] since the statistics started, s.
+    wall: f64,
 }
 
 /// What the realistic plant adds to a run: the train's friction, the encoders' last
@@ -228,6 +259,7 @@ impl<'a> Tracker<'a> {
                 rotor_angles: None,
                 pending: std::collections::VecDeque::new(),
             },
+            wall: 0.0,
             prepared,
             trajectory,
             world,
@@ -279,6 +311,17 @@ impl<'a> Tracker<'a> {
 
     /// Run until time `until` (s), calling `observer` at every controller update.
     pub fn run(&mut self, until: f64, observer: &mut dyn FnMut(&Sample)) -> Result<(), Divergence> {
+        let wall = std::time::Instant::now();
+        let result = self.steps_until(until, observer);
+        self.wall += wall.elapsed().as_secs_f64();
+        result
+    }
+
+    fn steps_until(
+        &mut self,
+        until: f64,
+        observer: &mut dyn FnMut(&Sample),
+    ) -> Result<(), Divergence> {
         let mech = &self.prepared.mech;
         let c = &self.prepared.conditions;
         let dt = self.prepared.dt;
@@ -432,12 +475,19 @@ impl<'a> Tracker<'a> {
         self.start_step = self.step;
         self.squared_error = 0.0;
         self.updates = 0;
+        self.wall = 0.0;
     }
 
     /// What the run measured since it started (or was forked).
     pub fn stats(&self) -> RunStats {
         RunStats {
             duration: (self.step - self.start_step) as f64 * self.prepared.dt,
+            timing: RunTiming {
+                dt_s: self.prepared.dt,
+                steps: self.step - self.start_step,
+                simulated_s: (self.step - self.start_step) as f64 * self.prepared.dt,
+                wall_s: self.wall,
+            },
             rms_error: (self.squared_error / self.updates.max(1) as f64).sqrt(),
             ..self.stats.clone()
         }

@@ -397,6 +397,8 @@ pub struct Probes {
     pub capacity_theory: f64,
     /// Largest per-probe `|measured - theory|_inf / |theory|_inf`.
     pub acceleration_error: f64,
+    /// Per probe (motor): time step, steps, simulated and wall time.
+    pub timing: Vec<sim::RunTiming>,
 }
 
 fn probes_from(mech: &Mechanism, probes: &[sim::Probe]) -> Probes {
@@ -416,6 +418,7 @@ fn probes_from(mech: &Mechanism, probes: &[sim::Probe]) -> Probes {
         g_measured: rows(&g),
         g_theory: rows(&theory),
         acceleration_error: error,
+        timing: probes.iter().map(|p| p.timing.clone()).collect(),
     }
 }
 
@@ -429,6 +432,8 @@ pub struct Structure {
     /// Largest deviation from the designed A: relative on its non-zeros, relative to its
     /// largest element on its zeros.
     pub deviation: f64,
+    /// Per probe (motor): time step, steps, simulated and wall time.
+    pub timing: Vec<sim::RunTiming>,
 }
 
 /// Deviation of `m` from `d`: relative on non-zeros, relative to the largest |d| on zeros.
@@ -483,6 +488,7 @@ pub fn structure(
         a.set_column(k, &(-h / pr.torque));
     }
     Ok(Structure {
+        timing: probes.iter().map(|p| p.timing.clone()).collect(),
         deviation: deviation(&a, designed),
         measured: rows(&a),
         designed: rows(designed),
