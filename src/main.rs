@@ -72,9 +72,9 @@ enum Command {
         inject: Vec<String>,
         /// The plant of the tracking runs: `ideal` (the controller's own model) or
         /// `realistic` (gear-train friction, encoder quantization, one period of latency,
-        /// a plant 5 % heavier than the model).
-        #[arg(long, value_enum, default_value = "ideal")]
-        plant: PlantProfile,
+        /// a plant 5 % heavier than the model). Default: the model's `[plant]`, else ideal.
+        #[arg(long, value_enum)]
+        plant: Option<PlantProfile>,
         #[command(flatten)]
         logs: LogArgs,
     },
@@ -304,10 +304,14 @@ fn run(command: Command) -> Result<(), Failure> {
             };
             let m = load_model(&path)?;
             let faults = rbr::cli::inject::faults(&inject, m.dof() + 1)?;
+            // --plant, else the model's [plant], else the ideal plant.
+            let plant = plant.map_or_else(
+                || m.plant.clone().unwrap_or_else(rbr::sim::Plant::ideal),
+                PlantProfile::plant,
+            );
             let d = design::design(&m)?;
             let book = logs.book(&m.name)?;
-            let v =
-                rbr::verify::verify(&m, &d, &faults, &plant.plant(), &progress(), book.as_ref());
+            let v = rbr::verify::verify(&m, &d, &faults, &plant, &progress(), book.as_ref());
             let v = match v {
                 Err(rbr::verify::VerifyError::Input(e)) => return Err(Failure::Input(e)),
                 Err(rbr::verify::VerifyError::Divergence(d)) => Err(format!("{d}")),

@@ -1,5 +1,5 @@
-//! What a model file carries for the later stages: the joint limit, the motors' ratings and
-//! the gear-train settings. Every stage may read these; they import no stage.
+//! What a model file carries for the later stages: the joint limit, the motors' ratings,
+//! the gear-train settings and the plant profile. Every stage may read these; they import no stage.
 
 use serde::{Deserialize, Serialize};
 
@@ -124,4 +124,75 @@ pub struct MotorRating {
     pub torque_max: f64,
     /// Preload, N m.
     pub preload: f64,
+}
+
+/// The plant profile of every run (the controller is the same; it is not told).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Plant {
+    /// Mesh loss: each mesh's sliding friction takes this fraction of the power it carries
+    /// (a Coulomb torque `loss/2 |F| r` on each of its gears against its rotation).
+    pub mesh_loss: f64,
+    /// Rolling-bearing friction coefficient of every gear bearing, at a bore radius of
+    /// `sim::plant::BORE_RATIO` times the gear's smallest pitch radius, under its mesh forces and
+    /// weight.
+    pub bearing_friction: f64,
+    /// Viscous (grease) drag of every gear bearing: the torque that equals the dry friction
+    /// under the gear's own weight at `sim::plant::VISCOUS_REFERENCE_RATE`.
+    pub bearing_viscous: bool,
+    /// Joint encoder counts per revolution (0: exact angles).
+    pub joint_counts: u32,
+    /// Motor encoder counts per revolution; the rotor rates are differenced over one
+    /// controller period (0: exact rates).
+    pub motor_counts: u32,
+    /// Controller periods between the sensor reading and the command taking effect.
+    pub latency: usize,
+    /// The plant's inertias and masses over those of the controller's model, less 1
+    /// (0.05: the plant is 5 % heavier than the controller believes).
+    pub inertia_error: f64,
+}
+
+impl Plant {
+    /// The controller's own model: no friction beyond the URDF's joint damping, exact
+    /// sensors, no latency, exact inertias.
+    pub fn ideal() -> Plant {
+        Plant {
+            mesh_loss: 0.0,
+            bearing_friction: 0.0,
+            bearing_viscous: false,
+            joint_counts: 0,
+            motor_counts: 0,
+            latency: 0,
+            inertia_error: 0.0,
+        }
+    }
+
+    /// A plant as built: spur meshes at 99 % efficiency (KHK Gear Technical Reference gives
+    /// 98-99.5 % for ground spur gears), deep-groove ball bearings at friction coefficient
+    /// 0.0015 (SKF rolling bearings catalogue), grease drag, 17-bit joint and 14-bit motor
+    /// encoders, one controller period of latency, and a plant 5 % heavier than the model.
+    pub fn realistic() -> Plant {
+        Plant {
+            mesh_loss: 0.01,
+            bearing_friction: 0.0015,
+            bearing_viscous: true,
+            joint_counts: 1 << 17,
+            motor_counts: 1 << 14,
+            latency: 1,
+            inertia_error: 0.05,
+        }
+    }
+
+    /// Whether this is the ideal plant.
+    pub fn is_ideal(&self) -> bool {
+        *self == Plant::ideal()
+    }
+
+    /// An angle (rad) as an encoder of `counts` per revolution reads it.
+    pub fn quantize(angle: f64, counts: u32) -> f64 {
+        if counts == 0 {
+            return angle;
+        }
+        let step = 2.0 * std::f64::consts::PI / f64::from(counts);
+        (angle / step).round() * step
+    }
 }

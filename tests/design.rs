@@ -383,6 +383,7 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
                 gears: Default::default(),
                 torque_max: None,
                 preload_fraction: 0.05,
+                plant: None,
             };
             tried += 1;
             let d = design::design(&m).unwrap_or_else(|e| panic!("{}: {e}", p.label));

@@ -747,3 +747,38 @@ fn accelerations_of_a_damped_third_party_arm_match_theory_within_one_percent() {
     );
     assert!(rbr::verify::acceleration_verdict(&probes).holds());
 }
+
+#[test]
+fn a_plant_table_sets_the_profile_and_overrides_its_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let urdf = std::fs::read_to_string(root().join("arms/planar-2dof.urdf")).unwrap();
+    let path = model_with(dir.path(), &urdf, "posture = [0.0, 1.0]", 3);
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(rbr::model::load(&path).unwrap().plant.is_none(), "no table, no plant");
+    let with = |table: &str| {
+        std::fs::write(&path, format!("{text}[plant]\n{table}\n")).unwrap();
+        rbr::model::load(&path)
+    };
+    let p = with("profile = \"realistic\"\nlatency = 2\nmesh_loss = 0.02")
+        .unwrap()
+        .plant
+        .unwrap();
+    assert_eq!(
+        p,
+        rbr::spec::Plant {
+            latency: 2,
+            mesh_loss: 0.02,
+            ..rbr::spec::Plant::realistic()
+        }
+    );
+    assert_eq!(with("").unwrap().plant, Some(rbr::spec::Plant::ideal()));
+    for (table, field) in [
+        ("profile = \"rough\"", "plant.profile"),
+        ("mesh_loss = 0.5", "plant.mesh_loss"),
+        ("latency = 50", "plant.latency"),
+        ("inertia_error = -2", "plant.inertia_error"),
+    ] {
+        let e = with(table).unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains("model.toml"), "{table}: {e}");
+    }
+}

@@ -25,6 +25,30 @@ pub struct ModelFile {
     /// Gear-train layout choices (all optional).
     #[serde(default)]
     pub gears: GearSettings,
+    /// The plant profile of the tracking runs (optional; `rbr verify --plant` overrides).
+    pub plant: Option<PlantSection>,
+}
+
+/// `[plant]`: a profile, each of its values overridable.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSection {
+    /// `ideal` (default) or `realistic`.
+    pub profile: Option<String>,
+    /// Fraction of each mesh's power lost to sliding friction.
+    pub mesh_loss: Option<f64>,
+    /// Rolling-bearing friction coefficient of the gear bearings.
+    pub bearing_friction: Option<f64>,
+    /// Grease drag in the gear bearings.
+    pub bearing_viscous: Option<bool>,
+    /// Joint encoder counts per revolution (0: exact).
+    pub joint_counts: Option<u32>,
+    /// Motor encoder counts per revolution (0: exact).
+    pub motor_counts: Option<u32>,
+    /// Controller periods of latency.
+    pub latency: Option<usize>,
+    /// The plant's inertias over the model's, less 1.
+    pub inertia_error: Option<f64>,
 }
 
 /// `[primary]`: the primary links, as M_p at the design posture or as a URDF and a

@@ -5,7 +5,7 @@ mod file;
 
 use crate::arm::{self, ArmReading, AxisTolerances, ChainChoice, PrimaryArm};
 use crate::error::{InputError, Result};
-use crate::spec::{GearSettings, MAX_DOF, MotorRating};
+use crate::spec::{GearSettings, MAX_DOF, MotorRating, Plant};
 pub use file::{DesignSection, FreeChoice, ModelFile, MotorsSection, PrimarySection};
 use nalgebra::DMatrix;
 use std::path::{Path, PathBuf};
@@ -43,6 +43,8 @@ pub struct Model {
     pub torque_max: Option<Vec<f64>>,
     /// Preload as a fraction of each motor's torque limit.
     pub preload_fraction: f64,
+    /// The plant profile its `[plant]` table asks for (None: no table).
+    pub plant: Option<Plant>,
 }
 
 /// Torque limit of every motor when neither the model nor the URDF's `effort` gives one, N m.
@@ -202,6 +204,57 @@ fn primary_inertia(p: &PrimarySection, base: &Path) -> Result<PrimaryParts> {
     }
 }
 
+/// The plant of a `[plant]` table: its profile with the values it overrides, each checked.
+fn plant(section: &file::PlantSection) -> Result<Plant> {
+    let mut p = match section.profile.as_deref() {
+        None | Some("ideal") => Plant::ideal(),
+        Some("realistic") => Plant::realistic(),
+        Some(other) => {
+            return Err(InputError::new(format!("unknown plant profile `{other}`"))
+                .field("plant.profile")
+                .fix("give \"ideal\" or \"realistic\""));
+        }
+    };
+    let within = |value: Option<f64>, field: &str, lo: f64, hi: f64| -> Result<Option<f64>> {
+        match value {
+            Some(x) if !(x.is_finite() && (lo..=hi).contains(&x)) => {
+                Err(InputError::new(format!("{x} is out of range"))
+                    .field(field)
+                    .fix(format!("give a value from {lo} to {hi}")))
+            }
+            v => Ok(v),
+        }
+    };
+    if let Some(x) = within(section.mesh_loss, "plant.mesh_loss", 0.0, 0.1)? {
+        p.mesh_loss = x;
+    }
+    if let Some(x) = within(
+        section.bearing_friction,
+        "plant.bearing_friction",
+        0.0,
+        0.05,
+    )? {
+        p.bearing_friction = x;
+    }
+    if let Some(x) = within(section.inertia_error, "plant.inertia_error", -0.5, 0.5)? {
+        p.inertia_error = x;
+    }
+    if let Some(latency) = section.latency {
+        if latency > 10 {
+            return Err(
+                InputError::new(format!("{latency} periods of latency is out of range"))
+                    .field("plant.latency")
+                    .fix("give 0 to 10 controller periods (0.2 ms each)"),
+            );
+        }
+        p.latency = latency;
+    }
+    p.bearing_viscous = section.bearing_viscous.unwrap_or(p.bearing_viscous);
+    p.joint_counts = section.joint_counts.unwrap_or(p.joint_counts);
+    p.motor_counts = section.motor_counts.unwrap_or(p.motor_counts);
+    Ok(p)
+}
+
 fn toml_location(text: &str, span: Option<std::ops::Range<usize>>) -> String {
     match span {
         Some(r) => {
@@ -316,6 +369,7 @@ fn validate(file: ModelFile, base: &Path) -> Result<Model> {
         gears: file.gears.clone(),
         torque_max,
         preload_fraction: fraction,
+        plant: file.plant.as_ref().map(plant).transpose()?,
         name: file.name,
         m_p,
         arm,

@@ -3,86 +3,15 @@
 
 use crate::sim::drive::MeshLoad;
 use crate::sim::world::{World, gear_coordinate};
+pub use crate::spec::Plant;
 use crate::train::mechanism::Mechanism;
 use nalgebra::{DVector, Vector3};
-use serde::Serialize;
-
-/// The plant profile of every run (the controller is the same; it is not told).
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Plant {
-    /// Mesh loss: each mesh's sliding friction takes this fraction of the power it carries
-    /// (a Coulomb torque `loss/2 |F| r` on each of its gears against its rotation).
-    pub mesh_loss: f64,
-    /// Rolling-bearing friction coefficient of every gear bearing, at a bore radius of
-    /// [`BORE_RATIO`] times the gear's smallest pitch radius, under its mesh forces and
-    /// weight.
-    pub bearing_friction: f64,
-    /// Viscous (grease) drag of every gear bearing: the torque that equals the dry friction
-    /// under the gear's own weight at [`VISCOUS_REFERENCE_RATE`].
-    pub bearing_viscous: bool,
-    /// Joint encoder counts per revolution (0: exact angles).
-    pub joint_counts: u32,
-    /// Motor encoder counts per revolution; the rotor rates are differenced over one
-    /// controller period (0: exact rates).
-    pub motor_counts: u32,
-    /// Controller periods between the sensor reading and the command taking effect.
-    pub latency: usize,
-    /// The plant's inertias and masses over those of the controller's model, less 1
-    /// (0.05: the plant is 5 % heavier than the controller believes).
-    pub inertia_error: f64,
-}
 
 /// A gear's bore radius over its smallest pitch radius (shafts are thinner than pinions).
 pub const BORE_RATIO: f64 = 0.4;
 /// Rate (rad/s) at which a gear bearing's grease drag equals its dry friction under the
 /// gear's own weight.
 pub const VISCOUS_REFERENCE_RATE: f64 = 100.0;
-
-impl Plant {
-    /// The controller's own model: no friction beyond the URDF's joint damping, exact
-    /// sensors, no latency, exact inertias.
-    pub fn ideal() -> Plant {
-        Plant {
-            mesh_loss: 0.0,
-            bearing_friction: 0.0,
-            bearing_viscous: false,
-            joint_counts: 0,
-            motor_counts: 0,
-            latency: 0,
-            inertia_error: 0.0,
-        }
-    }
-
-    /// A plant as built: spur meshes at 99 % efficiency (KHK Gear Technical Reference gives
-    /// 98-99.5 % for ground spur gears), deep-groove ball bearings at friction coefficient
-    /// 0.0015 (SKF rolling bearings catalogue), grease drag, 17-bit joint and 14-bit motor
-    /// encoders, one controller period of latency, and a plant 5 % heavier than the model.
-    pub fn realistic() -> Plant {
-        Plant {
-            mesh_loss: 0.01,
-            bearing_friction: 0.0015,
-            bearing_viscous: true,
-            joint_counts: 1 << 17,
-            motor_counts: 1 << 14,
-            latency: 1,
-            inertia_error: 0.05,
-        }
-    }
-
-    /// Whether this is the ideal plant.
-    pub fn is_ideal(&self) -> bool {
-        *self == Plant::ideal()
-    }
-
-    /// An angle (rad) as an encoder of `counts` per revolution reads it.
-    pub fn quantize(angle: f64, counts: u32) -> f64 {
-        if counts == 0 {
-            return angle;
-        }
-        let step = 2.0 * std::f64::consts::PI / f64::from(counts);
-        (angle / step).round() * step
-    }
-}
 
 /// The gear train's friction as torques on a world: per free gear, a Coulomb torque (mesh
 /// loss and bearing friction under its mesh forces and weight) and grease drag against its
