@@ -56,13 +56,14 @@ enum Command {
         #[arg(short, long, value_name = "DIR")]
         output: Option<PathBuf>,
     },
-    /// Design, lay out and simulate a model: every scenario, then the verdict table.
-    /// Exit 0 only if every verdict holds (1 if one fails or a run diverges, 2 on bad input).
+    /// Design, lay out and simulate a model: every scenario, then the conditions and the
+    /// verdict table. Exit 0 if no verdict fails (each holds or is not applicable, with its
+    /// reason), 1 if one fails or a run stops, 2 on bad input.
     Verify {
         /// Model file (TOML); default: the paper's 3-dof example, models/chen-yao-3dof.toml.
         model: Option<PathBuf>,
         /// Print the whole verification as JSON: conditions, every run's figures and the
-        /// verdicts (name, state, figure, bound, unit, detail, runs, meshes).
+        /// verdicts (name, state, figure, bound, unit, detail, reason, runs, meshes).
         #[arg(long)]
         json: bool,
         /// Inject a fault into the plant (the controller is not told), repeatable: a
