@@ -62,8 +62,7 @@ impl RunTiming {
 pub struct RunStats {
     /// Simulated time covered, s.
     pub duration: f64,
-    /// Sign reversals of each joint's resultant torque `A xi_applied`, beyond the
-    /// hysteresis of [`reversal_band`].
+    /// Sign reversals of each joint's resultant torque `A xi_applied`.
     pub torque_reversals: Vec<usize>,
     /// Per mesh: contact losses (loaded flank to none).
     pub contact_losses: Vec<usize>,
@@ -438,15 +437,13 @@ impl<'a> Tracker<'a> {
                 self.stats.peak_torque_fraction.max(xi[k].abs() / limit[k]);
         }
         self.joint_torque = &self.controller.a * DVector::from_column_slice(&self.applied);
-        let band = reversal_band(&self.controller.a, &self.controller.limit);
         let last = &mut self.edges.torque_sign;
         for j in 0..self.joint_torque.len() {
-            count_reversal(
-                self.joint_torque[j],
-                band[j],
-                &mut last[j],
-                &mut self.stats.torque_reversals[j],
-            );
+            let sign = self.joint_torque[j].signum();
+            if last[j] != 0.0 && sign != last[j] {
+                self.stats.torque_reversals[j] += 1;
+            }
+            last[j] = sign;
         }
     }
 
@@ -497,40 +494,13 @@ impl<'a> Tracker<'a> {
     }
 }
 
-/// Hysteresis of the joint torque reversal count, N m per joint: 1 % of the torque the
-/// motors can put on the joint, `0.01 sum_k |A_jk| xi_max,k`. A torque dithering about zero
-/// (sensor noise, a joint at rest) does not count as reversing.
-pub fn reversal_band(a: &nalgebra::DMatrix<f64>, limit: &[f64]) -> Vec<f64> {
-    (0..a.nrows())
-        .map(|j| {
-            0.01 * (0..a.ncols())
-                .map(|k| a[(j, k)].abs() * limit[k])
-                .sum::<f64>()
-        })
-        .collect()
-}
-
-/// Count a reversal of `torque` (N m) when it passes beyond `band` on the side opposite
-/// to `sign`, the side it last passed beyond (0 before the first).
-fn count_reversal(torque: f64, band: f64, sign: &mut f64, count: &mut usize) {
-    if torque.abs() <= band {
-        return;
-    }
-    let now = torque.signum();
-    if *sign != 0.0 && now != *sign {
-        *count += 1;
-    }
-    *sign = now;
-}
-
 /// What a trajectory asks of the rigid model (the arm exactly on the reference, sampled at
 /// 1 kHz): roughly what a run will.
 #[derive(Clone, Debug, Serialize)]
 pub struct RigidPreview {
     /// Largest motor command relative to its limit.
     pub peak_command: f64,
-    /// Sign reversals of each joint's torque (gravity included), beyond the hysteresis of
-    /// [`reversal_band`].
+    /// Sign reversals of each joint's torque (gravity included).
     pub torque_reversals: Vec<usize>,
     /// Smallest and largest torque of each joint, N m.
     pub torque_range: Vec<(f64, f64)>,
@@ -550,7 +520,6 @@ pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> Rigi
         torque_range: vec![(f64::INFINITY, f64::NEG_INFINITY); n],
     };
     let mut sign = vec![0.0; n];
-    let band = reversal_band(&controller.a, &controller.limit);
     for s in 0..=samples {
         let t = s as f64 * 1e-3;
         let (dq, dv, _) = trajectory.at(t);
@@ -561,7 +530,11 @@ pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> Rigi
             out.peak_command = out.peak_command.max(xi[k].abs() / controller.limit[k]);
         }
         for j in 0..n {
-            count_reversal(tau[j], band[j], &mut sign[j], &mut out.torque_reversals[j]);
+            let now = tau[j].signum();
+            if sign[j] != 0.0 && now != sign[j] {
+                out.torque_reversals[j] += 1;
+            }
+            sign[j] = now;
             let (lo, hi) = out.torque_range[j];
             out.torque_range[j] = (lo.min(tau[j]), hi.max(tau[j]));
         }
@@ -673,22 +646,4 @@ pub(super) fn check_finite(
         )
     };
     Err(Divergence { time: t, quantity })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::count_reversal;
-
-    #[test]
-    fn a_torque_dithering_inside_the_band_does_not_reverse() {
-        let (mut sign, mut count) = (0.0, 0);
-        for t in [0.5, -0.05, 0.05, -0.05, 0.5] {
-            count_reversal(t, 0.1, &mut sign, &mut count);
-        }
-        assert_eq!(count, 0, "noise about zero is not a reversal");
-        for t in [-0.5, 0.0, 0.5, -0.2] {
-            count_reversal(t, 0.1, &mut sign, &mut count);
-        }
-        assert_eq!(count, 3, "swings beyond the band are");
-    }
 }
