@@ -754,7 +754,10 @@ fn a_plant_table_sets_the_profile_and_overrides_its_values() {
     let urdf = std::fs::read_to_string(root().join("arms/planar-2dof.urdf")).unwrap();
     let path = model_with(dir.path(), &urdf, "posture = [0.0, 1.0]", 3);
     let text = std::fs::read_to_string(&path).unwrap();
-    assert!(rbr::model::load(&path).unwrap().plant.is_none(), "no table, no plant");
+    assert!(
+        rbr::model::load(&path).unwrap().plant.is_none(),
+        "no table, no plant"
+    );
     let with = |table: &str| {
         std::fs::write(&path, format!("{text}[plant]\n{table}\n")).unwrap();
         rbr::model::load(&path)
@@ -779,6 +782,9 @@ fn a_plant_table_sets_the_profile_and_overrides_its_values() {
         ("inertia_error = -2", "plant.inertia_error"),
     ] {
         let e = with(table).unwrap_err().to_string();
-        assert!(e.contains(field) && e.contains("model.toml"), "{table}: {e}");
+        assert!(
+            e.contains(field) && e.contains("model.toml"),
+            "{table}: {e}"
+        );
     }
 }
