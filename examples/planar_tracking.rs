@@ -20,8 +20,10 @@ fn main() {
     let mech = Mechanism::from_design(&model, &design).expect("layout");
     let prepared = Prepared::new(&mech, &Conditions::default());
     println!(
-        "geometric {:?}, simulated {:?}, dt {:.3e}",
-        prepared.geometric, prepared.simulated, prepared.dt
+        "mesh modes {:?}, dt {:.3e} s ({})",
+        prepared.modes,
+        prepared.dt,
+        prepared.step.binding()
     );
     let n = mech.arm.dof();
     let traj = Sinusoid {

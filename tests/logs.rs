@@ -151,12 +151,14 @@ fn an_unwritable_log_directory_is_refused_before_simulating() {
 
 #[test]
 fn a_diverging_run_leaves_complete_readable_logs() {
-    // The run blows up (one step per stiffest period); its log is still closed properly:
+    // The run blows up (explicit meshes, one step per stiffest period); its log is still
+    // closed properly:
     // the MCAP has its summary and the messages up to the divergence.
     let mech = common::mechanism("planar-2dof");
     let p = Prepared::new(
         &mech,
         &Conditions {
+            mesh_scheme: rbr::sim::MeshScheme::Explicit,
             steps_per_period: 1.0,
             ..Conditions::default()
         },
@@ -216,7 +218,7 @@ fn ctrl_c_stops_the_run_and_leaves_complete_logs() {
             "simulate",
             mech_dir.to_str().unwrap(),
             "--scenario",
-            "reversal",
+            "failure",
             "--log-dir",
         ])
         .arg(&logs)
@@ -231,7 +233,8 @@ fn ctrl_c_stops_the_run_and_leaves_complete_logs() {
         assert!(start.elapsed().as_secs() < 30, "the run never started");
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // `failure` runs for several seconds (reversal, four failures, the baselines).
+    std::thread::sleep(std::time::Duration::from_millis(300));
     let ok = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()

@@ -28,9 +28,10 @@ fn holding_the_design_posture_under_gravity_keeps_every_mesh_loaded() {
 
 #[test]
 fn a_diverging_run_stops_naming_the_time_and_the_quantity() {
-    // One step per period of the stiffest mesh mode: explicit integration blows up.
+    // Explicit meshes, one step per period of the stiffest mesh mode: the run blows up.
     let mech = mechanism("planar-2dof");
     let conditions = Conditions {
+        mesh_scheme: sim::MeshScheme::Explicit,
         steps_per_period: 1.0,
         ..Conditions::default()
     };
@@ -51,32 +52,44 @@ fn a_diverging_run_stops_naming_the_time_and_the_quantity() {
 }
 
 #[test]
-fn softened_meshes_keep_the_lowest_mode_at_the_margin_and_set_the_time_step() {
-    // The paper's train (gear-aware match): geometric lowest mesh mode about 160 Hz, above
-    // the target; softened to exactly margin x bandwidth, dt = 1/(20 f_stiffest).
+fn meshes_keep_their_geometric_stiffness_and_the_time_step_divides_the_controller_period() {
+    // The paper's train: lowest mesh mode about 160 Hz, stiffest 48 kHz. Implicit meshes:
+    // dt is the controller period / 4 (the lowest mode's period / 20 is longer), not 1/20
+    // of the stiffest period as the explicit scheme needs.
     let mech = mechanism("chen-yao-3dof");
     let c = Conditions::default();
     let p = Prepared::new(&mech, &c);
-    let target = c.mode_margin * c.bandwidth;
     assert!(
-        p.geometric.lowest > target && p.geometric.stiffest > 100.0 * p.geometric.lowest,
+        p.modes.lowest > c.mode_margin * c.bandwidth && p.modes.stiffest > 100.0 * p.modes.lowest,
         "{:?}",
-        p.geometric
+        p.modes
     );
     assert!(
-        (p.simulated.lowest - target).abs() < 1e-6 * target,
-        "{:?}",
-        p.simulated
+        (p.dt - c.control_period / c.steps_per_control).abs() < 1e-15,
+        "{}",
+        p.dt
     );
-    assert!((p.dt * p.simulated.stiffest * c.steps_per_period - 1.0).abs() < 1e-12);
-    // Softer, never stiffer; backlash untouched.
+    assert_eq!(p.step.binding(), "the controller period");
+    assert!(p.step.lowest_mode > p.dt && p.step.stiffest_mode.is_none());
     for (s, g) in p.mech.train.meshes.iter().zip(&mech.train.meshes) {
         assert!(
-            s.stiffness <= g.stiffness && s.backlash == g.backlash,
+            s.stiffness == g.stiffness && s.backlash == g.backlash,
             "{}",
             g.name
         );
     }
+    // The explicit scheme: 1/20 of the stiffest period, shortened to divide the period.
+    let e = Prepared::new(
+        &mech,
+        &Conditions {
+            mesh_scheme: sim::MeshScheme::Explicit,
+            ..Conditions::default()
+        },
+    );
+    let steps = c.control_period / e.dt;
+    assert!((steps - steps.round()).abs() < 1e-6, "{steps}");
+    assert!(e.dt <= 1.0 / (20.0 * p.modes.stiffest) && e.dt > 0.99 / (20.0 * p.modes.stiffest));
+    assert_eq!(e.step.binding(), "the stiffest mesh mode (explicit scheme)");
 }
 
 #[test]

@@ -265,3 +265,102 @@ fn drive_modes_have_n_free_motions_and_bound_the_time_step() {
         );
     }
 }
+
+#[test]
+fn implicit_meshes_conserve_energy_at_the_run_time_step() {
+    // The paper's train at the time step runs use (implicit meshes, 50 us; its stiffest
+    // mesh mode is 48 kHz), no gravity, no damping, every motor holding a constant torque
+    // (the null-space preload, a conservative load: potential -xi . rotor angle), meshes
+    // at their static deflection, the arm set moving with random joint rates (gears at the
+    // rates of rigid meshes). Kinetic + mesh elastic + motor potential energy stays within
+    // 2e-3 over 0.5 s.
+    let mut mech = mechanism("chen-yao-3dof");
+    for m in &mut mech.train.meshes {
+        m.damping_ratio = 0.0;
+    }
+    for j in &mut mech.arm.joints {
+        j.damping = 0.0;
+    }
+    let n = mech.arm.dof();
+    let p = rbr::sim::Prepared::new(
+        &mech,
+        &rbr::sim::Conditions {
+            gravity: Vector3::zeros(),
+            ..rbr::sim::Conditions::default()
+        },
+    );
+    let dt = p.dt;
+    assert!(dt >= 5e-5, "the run time step, {dt} s");
+    let a = rbr::train::structure_matrix(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let direction: Vec<i8> = mech.train.motors.iter().map(|m| m.direction).collect();
+    let xi0 = rbr::design::null_vector(&a, &direction);
+    let preload = mech
+        .train
+        .motors
+        .iter()
+        .map(|m| m.preload)
+        .fold(0.0, f64::max);
+    let xi: Vec<f64> = (&xi0 * (preload / xi0.amin())).iter().copied().collect();
+    let start = rbr::sim::drive_train::preload_displacement(
+        &mech,
+        &rbr::sim::drive_train::static_mesh_forces(&mech, &xi),
+    );
+    let mut world = World::new(&mech, &mech.posture, Vector3::zeros(), dt, 1);
+    world.displace(&start);
+    world.factor_mass();
+    let drive =
+        rbr::sim::drive_train::DriveTrain::new(&mech, &rbr::sim::world::design_positions(&mech))
+            .unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let qd = DVector::from_iterator(n, (0..n).map(|_| rng.random_range(-0.5..0.5)));
+    let rates = rbr::train::gear_rates(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let free: Vec<usize> = (0..mech.train.gears.len())
+        .filter(|&g| !mech.train.gears[g].fixed)
+        .collect();
+    let mut v0 = DVector::zeros(n + free.len());
+    v0.rows_mut(0, n).copy_from(&qd);
+    for (c, &g) in free.iter().enumerate() {
+        v0[n + c] = (rates.row(g) * &qd)[0];
+    }
+    world.set_velocities(&v0);
+    let rotor: Vec<usize> = mech
+        .train
+        .motors
+        .iter()
+        .map(|m| rbr::sim::world::gear_coordinate(&mech, m.rotor).unwrap())
+        .collect();
+    let energy = |world: &World| {
+        let (p, v) = (world.positions(), world.velocities());
+        let theta: Vec<f64> = p.iter().take(n).copied().collect();
+        let m = rbr::sim::world::full_mass_matrix(&mech, &theta);
+        let motors: f64 = rotor.iter().zip(&xi).map(|(&c, x)| x * p[c]).sum();
+        0.5 * (v.transpose() * m * &v)[0] + drive.energy(&p) - motors
+    };
+    let e0 = energy(&world);
+    let kinetic0 = {
+        let m = rbr::sim::world::full_mass_matrix(&mech, &mech.posture);
+        0.5 * (v0.transpose() * m * &v0)[0]
+    };
+    let mut stepper = rbr::sim::MeshStepper::new(rbr::sim::MeshScheme::implicit());
+    let mut loaded = true;
+    let mut worst: f64 = 0.0;
+    for step in 0..(0.5 / dt).round() as usize {
+        let (p, v) = (world.positions(), world.velocities());
+        world.reset_torques();
+        rbr::sim::world::apply_motor_torques(&mut world, &mech.train, &xi);
+        let loads = stepper.loads(&drive, &world, &p, &v, dt);
+        loaded &= loads.iter().all(|l| l.force != 0.0);
+        stepper.step(&drive, &mut world, &loads);
+        if step % 100 == 0 {
+            worst = worst.max((energy(&world) - e0).abs());
+        }
+    }
+    let e1 = energy(&world);
+    worst = worst.max((e1 - e0).abs());
+    eprintln!(
+        "kinetic energy {kinetic0:.4e} J; total {e0:.6e} J -> {e1:.6e} J; largest drift {:.2e} of the kinetic energy; every mesh loaded throughout: {loaded}",
+        worst / kinetic0
+    );
+    assert!(loaded, "the preload keeps every mesh in contact");
+    assert!(worst < 2e-3 * kinetic0, "energy drift {worst} J");
+}

@@ -464,22 +464,26 @@ fn conditions(v: &crate::verify::Verification) -> String {
         }
     );
     s += &format!(
-        "  mesh modes: geometric lowest {:.1} Hz, stiffest {:.0} Hz; simulated lowest {:.1} Hz ({} x the bandwidth), stiffest {:.0} Hz{}
+        "  mesh modes: lowest {:.1} Hz ({} x the bandwidth), stiffest {:.0} Hz, at the geometric mesh stiffness
 ",
-        v.geometric_modes.lowest,
-        v.geometric_modes.stiffest,
-        v.simulated_modes.lowest,
-        significant(v.simulated_modes.lowest / v.bandwidth, 3),
-        v.simulated_modes.stiffest,
-        v.frequency_cap.map_or(String::new(), |c| format!(
-            " (each mesh's own frequency capped at {:.0} Hz)",
-            c / (2.0 * std::f64::consts::PI)
-        ))
+        v.modes.lowest,
+        significant(v.modes.lowest / v.bandwidth, 3),
+        v.modes.stiffest,
     );
+    let t = &v.time_step;
     s += &format!(
-        "  time step {:.3e} s (1/20 of the stiffest simulated period); backlash {:.1}-{:.1} um on every mesh
+        "  time step {:.3e} s, set by {}: the least of controller period / 4 ({:.3e} s), lowest mesh period / 20 ({:.3e} s){}, dividing the controller period; meshes {}
+  backlash {:.1}-{:.1} um on every mesh
 ",
         v.dt,
+        t.binding(),
+        t.control,
+        t.lowest_mode,
+        t.stiffest_mode.map_or(String::new(), |c| format!(", stiffest mesh period / 20 ({c:.3e} s)")),
+        match v.mesh_scheme {
+            crate::sim::MeshScheme::Explicit => "explicit",
+            crate::sim::MeshScheme::Implicit(_) => "linearly implicit",
+        },
         v.backlash.0 * 1e6,
         v.backlash.1 * 1e6
     );
@@ -669,12 +673,12 @@ fn significant(x: f64, n: i32) -> String {
 /// What one run's log says: the run, its conditions and the verdicts drawn from it.
 pub fn run_verdicts(v: &crate::verify::Verification, run: &str) -> String {
     let mut s = format!(
-        "{} ({}), run `{run}`\n\nconditions: dt {:.3e} s, controller bandwidth {:.1} Hz, lowest simulated mesh mode {:.1} Hz, backlash {:.1}-{:.1} um on every mesh, gravity on\n\n",
+        "{} ({}), run `{run}`\n\nconditions: dt {:.3e} s, controller bandwidth {:.1} Hz, lowest mesh mode {:.1} Hz, backlash {:.1}-{:.1} um on every mesh, gravity on\n\n",
         v.model,
         v.label,
         v.dt,
         v.bandwidth,
-        v.simulated_modes.lowest,
+        v.modes.lowest,
         v.backlash.0 * 1e6,
         v.backlash.1 * 1e6
     );

@@ -3,7 +3,7 @@
 //! static mesh forces for given motor torques, the preloaded deflection, and the drive's
 //! stiffness and natural frequencies.
 
-use crate::sim::drive::{MeshElement, MeshLoad};
+use crate::sim::drive::{Flank, MeshElement, MeshLoad};
 use crate::sim::world::{World, apply_motor_torques, full_mass_matrix, gear_coordinate};
 use crate::train::GearTrain;
 use crate::train::mechanism::Mechanism;
@@ -21,6 +21,11 @@ struct MeshRuntime {
     /// alpha at the reference state (the mesh centred in its backlash band).
     alpha0: (f64, f64),
     element: MeshElement,
+    /// `g = d delta / d p` (m per rad, generalized coordinates): the mesh's generalized
+    /// force is `-f g`.
+    jacobian: DVector<f64>,
+    /// `g . p0`: the displacement is `g . p - offset`, m.
+    offset: f64,
 }
 
 /// The meshes and motors of a mechanism as force elements acting on a [`World`].
@@ -75,7 +80,11 @@ impl DriveTrain {
                 own: (own(ga), own(gb)),
                 alpha0: (0.0, 0.0),
                 element,
+                jacobian: DVector::zeros(p0.len()),
+                offset: 0.0,
             };
+            rt.jacobian = rt.displacement_jacobian(n, p0.len());
+            rt.offset = rt.jacobian.dot(p0);
             rt.alpha0 = (
                 relative(&rt.coeff.0, rt.own.0, p0, n),
                 relative(&rt.coeff.1, rt.own.1, p0, n),
@@ -238,24 +247,31 @@ pub fn preload_displacement(mech: &Mechanism, forces: &[f64]) -> DVector<f64> {
     dp
 }
 
+impl MeshRuntime {
+    /// `d delta / d p` over `size` generalized coordinates (n joints first), m per rad.
+    fn displacement_jacobian(&self, n: usize, size: usize) -> DVector<f64> {
+        let e = &self.element;
+        let mut g = DVector::zeros(size);
+        for j in 0..n {
+            g[j] = e.radius_b * (self.coeff.1[j] - e.ratio * self.coeff.0[j]);
+        }
+        if let Some(i) = self.own.1 {
+            g[i] += e.radius_b;
+        }
+        if let Some(i) = self.own.0 {
+            g[i] -= e.radius_b * e.ratio;
+        }
+        g
+    }
+}
+
 impl DriveTrain {
     /// Stiffness matrix of the meshes in contact (N m/rad, generalized coordinates):
     /// `sum_m k_m g_m g_m^T`, `g_m = d delta_m / d p`.
     pub fn stiffness_matrix(&self, size: usize) -> nalgebra::DMatrix<f64> {
         let mut k = nalgebra::DMatrix::zeros(size, size);
         for m in &self.meshes {
-            let e = &m.element;
-            let mut g = DVector::zeros(size);
-            for j in 0..self.n {
-                g[j] = e.radius_b * (m.coeff.1[j] - e.ratio * m.coeff.0[j]);
-            }
-            if let Some(i) = m.own.1 {
-                g[i] += e.radius_b;
-            }
-            if let Some(i) = m.own.0 {
-                g[i] -= e.radius_b * e.ratio;
-            }
-            k += &g * g.transpose() * e.stiffness;
+            k += &m.jacobian * m.jacobian.transpose() * m.element.stiffness;
         }
         k
     }
@@ -279,5 +295,142 @@ impl DriveTrain {
             .collect();
         w.sort_by(f64::total_cmp);
         w
+    }
+}
+
+/// The mesh forces of one linearly implicit step.
+///
+/// Each mesh in contact during the step carries `f = c (pen + dt (theta r' - beta r)) + d r'`
+/// (N, along its line of action): `pen` the penetration beyond the backlash band at the
+/// step's start, `r`, `r'` the mesh rate (m/s) at its start and end. With the generalized
+/// velocity at the end `v' = v_free - dt M^-1 G^T f` (`v_free`: the velocity the step gives
+/// without mesh forces), the forces of the meshes in contact solve
+/// `(W^-1 + dt G M^-1 G^T) f = W^-1 c_0 + G v_free`, `W = c theta dt + d`,
+/// `c_0 = c (pen - beta dt r)`. Which meshes are in contact is settled by an active set: a
+/// mesh whose force would pull leaves it, a mesh that would end the step beyond its band
+/// (entering from inside it, or crossing it) joins it on the flank it reaches.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct ImplicitWeights {
+    /// Weight of the end rate in the elastic force (1: backward Euler).
+    pub theta: f64,
+    /// Weight of the start rate taken off (0: backward Euler; `theta` makes the step
+    /// preserve the linear mesh oscillator's energy).
+    pub beta: f64,
+}
+
+impl DriveTrain {
+    /// Mesh loads (forces and torques) of a linearly implicit step of `dt` s from positions
+    /// `p` and velocities `v`, `v_free` being the velocities at the step's end without mesh
+    /// forces, `world` giving `M^-1` (its last factorization). A load's `delta` is the
+    /// state at the step's start; its flank is the one that carries the step's force.
+    pub fn implicit_loads(
+        &self,
+        world: &World,
+        p: &DVector<f64>,
+        v: &DVector<f64>,
+        v_free: &DVector<f64>,
+        dt: f64,
+        weights: ImplicitWeights,
+    ) -> Vec<MeshLoad> {
+        let count = self.meshes.len();
+        let size = p.len();
+        // Y = M^-1 G^T, D = G Y (m^2/(kg m^2) = 1/kg on the lines of action).
+        let mut y = nalgebra::DMatrix::from_fn(size, count, |r, c| self.meshes[c].jacobian[r]);
+        world.solve_mass(&mut y);
+        let d = nalgebra::DMatrix::from_fn(count, count, |i, j| {
+            self.meshes[i].jacobian.dot(&y.column(j))
+        });
+        let delta: Vec<f64> = self
+            .meshes
+            .iter()
+            .map(|m| m.jacobian.dot(p) - m.offset)
+            .collect();
+        let rate: Vec<f64> = self.meshes.iter().map(|m| m.jacobian.dot(v)).collect();
+        let free: Vec<f64> = self.meshes.iter().map(|m| m.jacobian.dot(v_free)).collect();
+        let half = |i: usize| self.meshes[i].element.backlash / 2.0;
+        // Flank of each mesh in contact (+1, -1), 0 if not.
+        let mut flank: Vec<f64> = (0..count)
+            .map(|i| {
+                if delta[i].abs() > half(i) {
+                    delta[i].signum()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let gain = |i: usize| {
+            let e = &self.meshes[i].element;
+            e.stiffness * weights.theta * dt + e.damping
+        };
+        let constant = |i: usize, s: f64| {
+            let e = &self.meshes[i].element;
+            e.stiffness * (delta[i] - s * half(i) - weights.beta * dt * rate[i])
+        };
+        let mut force = vec![0.0; count];
+        for _ in 0..4 * count + 4 {
+            let active: Vec<usize> = (0..count).filter(|&i| flank[i] != 0.0).collect();
+            let a = nalgebra::DMatrix::from_fn(active.len(), active.len(), |r, c| {
+                let (i, j) = (active[r], active[c]);
+                dt * d[(i, j)] + if i == j { 1.0 / gain(i) } else { 0.0 }
+            });
+            let rhs = DVector::from_iterator(
+                active.len(),
+                active
+                    .iter()
+                    .map(|&i| constant(i, flank[i]) / gain(i) + free[i]),
+            );
+            let f = a
+                .cholesky()
+                .map(|c| c.solve(&rhs))
+                .unwrap_or_else(|| DVector::zeros(active.len()));
+            force.fill(0.0);
+            for (r, &i) in active.iter().enumerate() {
+                force[i] = f[r];
+            }
+            let mut changed = false;
+            for i in 0..count {
+                if flank[i] != 0.0 {
+                    if flank[i] * force[i] < 0.0 {
+                        flank[i] = 0.0;
+                        changed = true;
+                    }
+                } else {
+                    let end_rate =
+                        free[i] - dt * active.iter().map(|&j| d[(i, j)] * force[j]).sum::<f64>();
+                    let end = delta[i] + dt * end_rate;
+                    if end.abs() > half(i) {
+                        flank[i] = end.signum();
+                        changed = true;
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        self.meshes
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let f = if flank[i] * force[i] > 0.0 {
+                    force[i]
+                } else {
+                    0.0
+                };
+                MeshLoad {
+                    delta: delta[i],
+                    force: f,
+                    flank: if f > 0.0 {
+                        Flank::Positive
+                    } else if f < 0.0 {
+                        Flank::Negative
+                    } else {
+                        Flank::None
+                    },
+                    torque_a: f * m.element.radius_b * m.element.ratio,
+                    torque_b: -f * m.element.radius_b,
+                }
+            })
+            .collect()
     }
 }

@@ -15,6 +15,7 @@
 mod controller;
 pub mod drive;
 pub mod drive_train;
+pub mod mesh_step;
 pub mod plant;
 mod prepare;
 mod probe;
@@ -23,8 +24,11 @@ mod trajectory;
 pub mod world;
 
 pub use controller::Allocation;
+pub use mesh_step::{MeshScheme, MeshStepper};
 pub use plant::Plant;
-pub use prepare::{Conditions, Faults, Modes, Prepared, conventional, mesh_modes, without_motor};
+pub use prepare::{
+    Conditions, Faults, Modes, Prepared, TimeStep, conventional, mesh_modes, without_motor,
+};
 pub use probe::{Probe, probe};
 pub use tracking::{
     Divergence, RigidPreview, RunStats, RunTiming, Sample, Tracker, interrupt, rigid_preview, track,

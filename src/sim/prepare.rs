@@ -1,7 +1,8 @@
-//! The drive prepared for simulation: the run conditions, the mesh stiffness cap that puts
-//! the lowest mesh mode at its multiple of the bandwidth, the time step, and the derived
-//! mechanisms (conventional drive, a line removed).
+//! The drive prepared for simulation: the run conditions, the bandwidth the lowest mesh
+//! mode allows, the time step, and the derived mechanisms (conventional drive, a line
+//! removed).
 
+use crate::sim::MeshScheme;
 use crate::sim::drive_train::DriveTrain;
 use crate::sim::world;
 use crate::train;
@@ -20,10 +21,15 @@ pub struct Conditions {
     pub bandwidth: f64,
     /// Controller period, s.
     pub control_period: f64,
-    /// Time steps per period of the drive's stiffest mode.
+    /// How mesh forces enter a step.
+    pub mesh_scheme: MeshScheme,
+    /// Time steps per controller period.
+    pub steps_per_control: f64,
+    /// Time steps per period of the lowest mesh mode.
+    pub steps_per_mode: f64,
+    /// Explicit scheme: time steps per period of the stiffest mesh mode.
     pub steps_per_period: f64,
-    /// The lowest mesh mode is kept at least this many times the bandwidth when meshes
-    /// are softened for speed.
+    /// The bandwidth is at most the lowest mesh mode over this.
     pub mode_margin: f64,
     /// Time constant (s) over which the null-space preload multiplier may fall.
     pub preload_hold: f64,
@@ -66,14 +72,19 @@ impl Faults {
 }
 
 impl Default for Conditions {
-    /// Gravity 9.81 m/s^2 along -z, bandwidth up to 5 Hz, 5 kHz control, 20 steps per
-    /// stiffest period, lowest mesh mode at 20 x bandwidth (10 x is the least allowed; 20 x
-    /// halves the compliance error the rigid-model feedforward leaves), 50 ms preload hold.
+    /// Gravity 9.81 m/s^2 along -z, bandwidth up to 5 Hz and at most the lowest mesh mode
+    /// over 20 (10 x is the least allowed; 20 x halves the compliance error the rigid-model
+    /// feedforward leaves), 5 kHz control, implicit meshes with 4 steps per controller
+    /// period and 20 per lowest mesh period (20 per stiffest period for the explicit
+    /// scheme), 50 ms preload hold.
     fn default() -> Self {
         Conditions {
             gravity: Vector3::new(0.0, 0.0, -9.81),
             bandwidth: 5.0,
             control_period: 2e-4,
+            mesh_scheme: MeshScheme::implicit(),
+            steps_per_control: 4.0,
+            steps_per_mode: 20.0,
             steps_per_period: 20.0,
             mode_margin: 20.0,
             preload_hold: 0.05,
@@ -103,97 +114,122 @@ pub fn mesh_modes(mech: &Mechanism) -> Modes {
     }
 }
 
-/// A mechanism ready to simulate: meshes as stiff as their geometry says, or softened so
-/// that no mesh's own frequency `sqrt(c / m_eff)` exceeds a cap, the cap chosen so that
-/// the lowest mesh mode sits at `mode_margin x bandwidth`; the time step from the
-/// stiffest remaining mode.
+/// A mechanism ready to simulate: its meshes as stiff as their geometry says, the
+/// bandwidth its lowest mesh mode allows, and the time step.
 #[derive(Clone, Debug)]
 pub struct Prepared {
-    /// The mechanism as simulated (mesh stiffnesses possibly softened).
+    /// The mechanism as simulated (backlash scaled by an injected fault, if any).
     pub mech: Mechanism,
-    /// Mesh modes with the geometric stiffness.
-    pub geometric: Modes,
-    /// Mesh modes as simulated.
-    pub simulated: Modes,
-    /// Cap on each mesh's own frequency (rad/s), if softened.
-    pub frequency_cap: Option<f64>,
-    /// Time step, s.
+    /// Mesh modes at the design posture.
+    pub modes: Modes,
+    /// Time step, s: the least of the bounds in `step`.
     pub dt: f64,
+    /// What bounds the time step.
+    pub step: TimeStep,
     /// Shared conditions.
     pub conditions: Conditions,
 }
 
-/// The mechanism with every mesh's stiffness capped at `cap^2 m_eff` (cap in rad/s).
-fn capped(mech: &Mechanism, cap: f64) -> Mechanism {
-    let mut out = mech.clone();
-    for (m, geometric) in out.train.meshes.iter_mut().zip(&mech.train.meshes) {
-        m.stiffness = m
-            .stiffness
-            .min(cap * cap * mech.train.mesh_inertia(geometric));
+/// The bounds on the time step (s), each a fraction of a time the run must resolve.
+///
+/// The time to cross a backlash band does not bound it: from rest under its line's motor
+/// force a mesh crosses in 1.5-11 us on the shipped trains (`sqrt(2 b m_eff / F)`), close
+/// to the stiffest mesh periods, so resolving it would bring back the explicit step. The
+/// implicit scheme instead settles within each step which meshes enter or leave their
+/// band, and its accuracy test checks that band crossings are counted as with the explicit
+/// scheme at 1 us.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TimeStep {
+    /// The controller period over `steps_per_control`.
+    pub control: f64,
+    /// The lowest mesh mode's period over `steps_per_mode`.
+    pub lowest_mode: f64,
+    /// Explicit scheme only: the stiffest mesh mode's period over `steps_per_period`.
+    pub stiffest_mode: Option<f64>,
+    /// The controller period, s (the step divides it).
+    pub control_period: f64,
+}
+
+impl TimeStep {
+    /// The time step: the least bound, shortened to divide the controller period.
+    pub fn dt(&self) -> f64 {
+        let bound = [
+            Some(self.control),
+            Some(self.lowest_mode),
+            self.stiffest_mode,
+        ]
+        .into_iter()
+        .flatten()
+        .fold(f64::INFINITY, f64::min);
+        self.control_period / (self.control_period / bound * (1.0 - 1e-9)).ceil()
     }
-    out
+
+    /// Which bound sets the time step.
+    pub fn binding(&self) -> &'static str {
+        let least = [
+            Some(self.control),
+            Some(self.lowest_mode),
+            self.stiffest_mode,
+        ]
+        .into_iter()
+        .flatten()
+        .fold(f64::INFINITY, f64::min);
+        if self.stiffest_mode == Some(least) {
+            "the stiffest mesh mode (explicit scheme)"
+        } else if self.lowest_mode == least {
+            "the lowest mesh mode"
+        } else {
+            "the controller period"
+        }
+    }
 }
 
 impl Prepared {
     /// Prepare a mechanism: the bandwidth (that asked for, or less so that the lowest
-    /// geometric mesh mode is `mode_margin` times it), the softening (only if the lowest
-    /// mesh mode is above that) and dt.
+    /// mesh mode is `mode_margin` times it) and the time step.
     pub fn new(mech: &Mechanism, conditions: &Conditions) -> Prepared {
-        let geometric = mesh_modes(mech);
+        let modes = mesh_modes(mech);
         // A drive whose lowest mesh mode is below mode_margin x the bandwidth asked for
         // gets the bandwidth its meshes allow.
-        let conditions = &Conditions {
+        let conditions = Conditions {
             bandwidth: conditions
                 .bandwidth
-                .min(geometric.lowest / conditions.mode_margin),
+                .min(modes.lowest / conditions.mode_margin),
             ..conditions.clone()
         };
-        let target = conditions.mode_margin * conditions.bandwidth;
-        let cap = (geometric.lowest > target * (1.0 + 1e-9)).then(|| {
-            // The lowest mode rises with the cap: bisect on log(cap).
-            let (mut lo, mut hi) = (target * 2.0 * PI, geometric.stiffest * 2.0 * PI * 2.0);
-            for _ in 0..40 {
-                let mid = (lo * hi).sqrt();
-                if mesh_modes(&capped(mech, mid)).lowest < target {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-            hi
-        });
-        Self::with_cap(mech, conditions, cap, geometric)
-    }
-
-    /// Prepare a mechanism with the same mesh softening as `reference` (for comparisons
-    /// on equal terms).
-    pub fn like(mech: &Mechanism, reference: &Prepared) -> Prepared {
-        Self::with_cap(
-            mech,
-            &reference.conditions,
-            reference.frequency_cap,
-            mesh_modes(mech),
-        )
-    }
-
-    fn with_cap(
-        mech: &Mechanism,
-        conditions: &Conditions,
-        cap: Option<f64>,
-        geometric: Modes,
-    ) -> Prepared {
-        let mut mech = cap.map_or_else(|| mech.clone(), |c| capped(mech, c));
-        let simulated = mesh_modes(&mech);
+        let mut mech = mech.clone();
         for m in &mut mech.train.meshes {
             m.backlash *= conditions.faults.backlash_scale;
         }
+        let step = TimeStep {
+            control: conditions.control_period / conditions.steps_per_control,
+            lowest_mode: 1.0 / modes.lowest / conditions.steps_per_mode,
+            control_period: conditions.control_period,
+            stiffest_mode: (conditions.mesh_scheme == MeshScheme::Explicit)
+                .then(|| 1.0 / modes.stiffest / conditions.steps_per_period),
+        };
         Prepared {
-            dt: 1.0 / simulated.stiffest / conditions.steps_per_period,
+            dt: step.dt(),
+            step,
             mech,
-            geometric,
-            simulated,
-            frequency_cap: cap,
-            conditions: conditions.clone(),
+            modes,
+            conditions,
+        }
+    }
+
+    /// Prepare a mechanism with the conditions and time step of `reference` (for
+    /// comparisons on equal terms).
+    pub fn like(mech: &Mechanism, reference: &Prepared) -> Prepared {
+        let mut mech = mech.clone();
+        for m in &mut mech.train.meshes {
+            m.backlash *= reference.conditions.faults.backlash_scale;
+        }
+        Prepared {
+            modes: mesh_modes(&mech),
+            mech,
+            dt: reference.dt,
+            step: reference.step.clone(),
+            conditions: reference.conditions.clone(),
         }
     }
 }

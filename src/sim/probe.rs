@@ -3,7 +3,7 @@
 
 use super::controller::Controller;
 use super::tracking::{check_finite, preloaded_world};
-use super::{Allocation, Divergence, Prepared, Sample};
+use super::{Allocation, Divergence, MeshStepper, Prepared, Sample};
 use crate::sim::drive;
 use crate::sim::drive_train::DriveTrain;
 use crate::sim::world;
@@ -88,7 +88,8 @@ pub fn probe(
     let motors = drive::MotorElement::of_train(&mech.train, true, &c.faults);
     let mut world = preloaded_world(p, &(&hold.xi + &controller.xi0 * (lambda - hold.lambda)));
     let drive = DriveTrain::new(mech, &world::design_positions(mech)).expect("analysed train");
-    let period = 1.0 / p.simulated.lowest;
+    let mut stepper = MeshStepper::new(c.mesh_scheme);
+    let period = 1.0 / p.modes.lowest;
     let (ramp_time, duration) = (2.0 * period, 8.0 * period);
     let ramp = |t: f64| {
         let x = (t / ramp_time).min(1.0);
@@ -96,7 +97,7 @@ pub fn probe(
     };
     let torque = probe_torque(mech, motor, held, duration) * controller.dir[motor];
     let m_tot = train::total_inertia(&mech.arm, &q0, &mech.train).expect("analysed train");
-    let w_hold = 2.0 * PI * p.simulated.lowest / 2.0;
+    let w_hold = 2.0 * PI * p.modes.lowest / 2.0;
     let spring: Vec<(f64, f64)> = (0..n)
         .map(|j| {
             let m = m_tot[(j, j)];
@@ -132,9 +133,22 @@ pub fn probe(
             * (damping - world::gravity_torques(mech, &theta, &c.gravity))
             + &controller.xi0 * lambda;
         xi[motor] += torque * ramp(t);
-        let loads = drive.loads(&pos, &vel);
         let applied: Vec<f64> = (0..xi.len()).map(|k| motors[k].applied(xi[k])).collect();
-        world.apply_drive(&drive, &mech.train, &loads, &applied);
+        world.reset_torques();
+        world::apply_motor_torques(&mut world, &mech.train, &applied);
+        if held {
+            let posed = mech.arm.pose(&theta);
+            for j in 0..n {
+                let tau = -spring[j].0 * (pos[j] - q0[j]) - spring[j].1 * vel[j];
+                let axis = posed.axes[j] * tau;
+                world.add_torque(world.links[j + 1], &axis);
+                world.add_torque(world.links[j], &(-axis));
+                if step >= average_from {
+                    holding[j] += tau;
+                }
+            }
+        }
+        let loads = stepper.loads(&drive, &world, &pos, &vel, p.dt);
         if step % every == 0 {
             let tau = &controller.a * &xi;
             observer(&Sample {
@@ -149,19 +163,7 @@ pub fn probe(
                 meshes: &loads,
             });
         }
-        if held {
-            let posed = mech.arm.pose(&theta);
-            for j in 0..n {
-                let tau = -spring[j].0 * (pos[j] - q0[j]) - spring[j].1 * vel[j];
-                let axis = posed.axes[j] * tau;
-                world.add_torque(world.links[j + 1], &axis);
-                world.add_torque(world.links[j], &(-axis));
-                if step >= average_from {
-                    holding[j] += tau;
-                }
-            }
-        }
-        world.step();
+        stepper.step(&drive, &mut world, &loads);
         s1 += ramp(t) * p.dt;
         s2 += s1 * p.dt;
         pos = world.positions();

@@ -2,7 +2,7 @@
 //! per-mesh contact statistics, and the divergence and Ctrl-C stops.
 
 use super::controller::{Command, Controller};
-use super::{Allocation, Prepared, Sinusoid};
+use super::{Allocation, MeshStepper, Prepared, Sinusoid};
 use crate::sim::drive::{Flank, MeshLoad, MotorElement};
 use crate::sim::drive_train::DriveTrain;
 use crate::sim::world::{self, World};
@@ -154,6 +154,8 @@ pub struct Tracker<'a> {
     trajectory: Sinusoid,
     world: World,
     drive: DriveTrain,
+    /// How the mesh forces enter each step.
+    stepper: MeshStepper,
     controller: Controller,
     motors: Vec<MotorElement>,
     step: usize,
@@ -162,6 +164,8 @@ pub struct Tracker<'a> {
     every: usize,
     command: Command,
     applied: Vec<f64>,
+    /// Motor torques of the current step (N m), scratch.
+    step_torques: Vec<f64>,
     joint_torque: DVector<f64>,
     edges: Edges,
     squared_error: f64,
@@ -210,14 +214,23 @@ impl<'a> Tracker<'a> {
             controller.joint_torques(mech, &c.gravity, &trajectory, &q0, &DVector::zeros(n), 0.0);
         let xi = controller.distribute(mech, &tau, &inertia, 0.0, c.preload_hold);
         let world = preloaded_world(prepared, &xi);
-        Self::assemble(
+        let mut tracker = Self::assemble(
             prepared,
             trajectory,
             world,
             controller,
             0,
             Command { tau, xi, desired },
-        )
+        );
+        // The motors hold the preloaded start until the first update.
+        for (a, (m, x)) in tracker
+            .applied
+            .iter_mut()
+            .zip(tracker.motors.iter().zip(tracker.command.xi.iter()))
+        {
+            *a = m.applied(*x);
+        }
+        tracker
     }
 
     fn assemble(
@@ -238,8 +251,10 @@ impl<'a> Tracker<'a> {
                 &prepared.conditions.faults,
             ),
             drive: DriveTrain::new(mech, &world::design_positions(mech)).expect("analysed train"),
+            stepper: MeshStepper::new(prepared.conditions.mesh_scheme),
             every: ((prepared.conditions.control_period / prepared.dt).round() as usize).max(1),
             applied: vec![0.0; mech.train.motors.len()],
+            step_torques: Vec::new(),
             joint_torque: DVector::zeros(n),
             edges: Edges {
                 torque_sign: vec![0.0; n],
@@ -294,6 +309,7 @@ impl<'a> Tracker<'a> {
         fork.applied = self.applied.clone();
         fork.edges = self.edges.clone();
         fork.sensing = self.sensing.clone();
+        fork.stepper = self.stepper.clone();
         fork
     }
 
@@ -332,10 +348,22 @@ impl<'a> Tracker<'a> {
             let t = self.time();
             let (p, v) = (self.world.positions(), self.world.velocities());
             check_finite(mech, t, &p, &v)?;
-            let loads = self.drive.loads(&p, &v);
-            if self.step % self.every == 0 {
+            // The meshes' state at the step's start (the friction's loads).
+            let state = self.drive.loads(&p, &v);
+            let update = self.step % self.every == 0;
+            // The motor torques of this step: a step's forces act from half a step before
+            // its instant to half a step after, so on the step where the commands change
+            // the old and new torques act half of it each (the zero-order hold switches at
+            // the update's instant, not half a step early).
+            let mut torques = std::mem::take(&mut self.step_torques);
+            torques.clone_from(&self.applied);
+            if update {
                 let q = p.rows(0, n).into_owned();
-                let (q_read, v_read) = self.read_sensors(&p, &v);
+                // rapier's rates lag its positions by half a step (`v' = v + dt a`,
+                // `p' = p + dt v'`: a leapfrog): the rates at this instant are half a
+                // step of the last acceleration on.
+                let v_now = &v + self.world.accelerations() * (dt / 2.0);
+                let (q_read, v_read) = self.read_sensors(&p, &v_now);
                 let qd = self.controller.joint_rates(&v_read);
                 let (tau, inertia, desired) = self.controller.joint_torques(
                     mech,
@@ -361,6 +389,9 @@ impl<'a> Tracker<'a> {
                     self.sensing.pending.front().expect("queued").clone()
                 };
                 self.update_motors(&effective);
+                for (t, new) in torques.iter_mut().zip(&self.applied) {
+                    *t = 0.5 * (*t + new);
+                }
                 let error = &q - &self.command.desired;
                 if error.amax() > self.stats.max_error {
                     self.stats.max_error = error.amax();
@@ -368,6 +399,15 @@ impl<'a> Tracker<'a> {
                 }
                 self.squared_error += error.norm_squared() / n as f64;
                 self.updates += 1;
+            }
+            self.world.reset_torques();
+            world::apply_motor_torques(&mut self.world, &mech.train, &torques);
+            self.step_torques = torques;
+            if let Some(f) = &self.sensing.friction {
+                f.apply(&c.plant, &mut self.world, &v, &state, dt);
+            }
+            let loads = self.stepper.loads(&self.drive, &self.world, &p, &v, dt);
+            if update {
                 observer(&Sample {
                     time: t,
                     positions: &p,
@@ -381,12 +421,7 @@ impl<'a> Tracker<'a> {
                 });
             }
             self.count_mesh_states(&loads);
-            self.world
-                .apply_drive(&self.drive, &mech.train, &loads, &self.applied);
-            if let Some(f) = &self.sensing.friction {
-                f.apply(&c.plant, &mut self.world, &v, &loads, dt);
-            }
-            self.world.step();
+            self.stepper.step(&self.drive, &mut self.world, &loads);
             self.step += 1;
         }
         Ok(())

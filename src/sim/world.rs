@@ -24,6 +24,9 @@ pub struct World {
     /// separate one-DoF multibodies, which keeps rapier's dense multibody mass matrix of the
     /// arm small.
     coords: Vec<MultibodyLinkId>,
+    /// Per multibody: its index and, per rapier DoF in order, the generalized coordinate
+    /// it is (every DoF of these multibodies is one of ours).
+    blocks: Vec<(MultibodyIndex, Vec<usize>)>,
 }
 
 fn vec3(v: &Vector3<f64>) -> Vector {
@@ -164,13 +167,119 @@ impl World {
             links,
             gears,
             coords,
+            blocks: Vec::new(),
         };
         // Start at posture q: rapier's joint coordinates start at zero (the URDF's zero).
         let mut dp = DVector::zeros(world.coords.len());
         dp.rows_mut(0, q.len()).copy_from_slice(q);
         world.displace(&dp);
         world.set_damping(mech);
+        world.blocks = world.coordinate_blocks();
+        world.factor_mass();
         world
+    }
+
+    /// Group the generalized coordinates by multibody, in each multibody's DoF order (the
+    /// roots are fixed by now: rapier counts a fixed root's 6 DoFs only until its first
+    /// forward kinematics).
+    fn coordinate_blocks(&self) -> Vec<(MultibodyIndex, Vec<usize>)> {
+        let mut blocks: Vec<(MultibodyIndex, Vec<usize>)> = Vec::new();
+        for (k, l) in self.coords.iter().copied().enumerate() {
+            let size = self.multibody(l).ndofs();
+            let i = match blocks.iter().position(|(m, _)| *m == l.multibody) {
+                Some(i) => i,
+                None => {
+                    blocks.push((l.multibody, vec![usize::MAX; size]));
+                    blocks.len() - 1
+                }
+            };
+            blocks[i].1[self.dof_of(l)] = k;
+        }
+        assert!(
+            blocks
+                .iter()
+                .all(|(_, c)| c.iter().all(|&k| k != usize::MAX)),
+            "every DoF of the mechanism's multibodies is a generalized coordinate"
+        );
+        blocks
+    }
+
+    /// Factor every multibody's mass matrix at the present configuration (rapier does so at
+    /// each step; this makes [`Self::solve_mass`] usable before the first one).
+    pub fn factor_mass(&mut self) {
+        for (index, _) in &self.blocks {
+            self.physics
+                .multibody_joints
+                .get_multibody_mut(*index)
+                .expect("multibody")
+                .dof_inverse_inertia(&self.physics.bodies);
+        }
+    }
+
+    /// Solve `M x = b` in place for every column of `b` (rows: generalized coordinates), M
+    /// the block-diagonal mass matrix rapier factored for its last step (kg m^2, with its
+    /// implicit joint damping `dt D`).
+    pub fn solve_mass(&self, b: &mut nalgebra::DMatrix<f64>) {
+        for (index, coords) in &self.blocks {
+            let mb = self
+                .physics
+                .multibody_joints
+                .get_multibody(*index)
+                .expect("multibody");
+            let mut x =
+                nalgebra::DMatrix::from_fn(coords.len(), b.ncols(), |r, c| b[(coords[r], c)]);
+            mb.inv_augmented_mass().solve_mut(&mut x);
+            for (r, &k) in coords.iter().enumerate() {
+                b.row_mut(k).copy_from(&x.row(r));
+            }
+        }
+    }
+
+    /// Generalized accelerations of the last step (rad/s^2): `v_next = v + dt a`.
+    pub fn accelerations(&self) -> DVector<f64> {
+        let mut a = DVector::zeros(self.coords.len());
+        for (index, coords) in &self.blocks {
+            let acc = self
+                .physics
+                .multibody_joints
+                .get_multibody(*index)
+                .expect("multibody")
+                .generalized_acceleration();
+            for (r, &k) in coords.iter().enumerate() {
+                a[k] = acc[r];
+            }
+        }
+        a
+    }
+
+    /// Generalized forces (N m per coordinate) of the forces and torques added for the next
+    /// step, and of gravity if `with_gravity`: `sum_b J_b^T w_b` over the bodies.
+    pub fn applied_forces(&self, with_gravity: bool) -> DVector<f64> {
+        let mut f = DVector::zeros(self.coords.len());
+        let g = self.physics.gravity;
+        for (index, coords) in &self.blocks {
+            let mb = self
+                .physics
+                .multibody_joints
+                .get_multibody(*index)
+                .expect("multibody");
+            for link in mb.links() {
+                let rb = &self.physics.bodies[link.rigid_body_handle()];
+                let force = rb.user_force()
+                    + if with_gravity {
+                        g * rb.mass()
+                    } else {
+                        Vector::ZERO
+                    };
+                let torque = rb.user_torque();
+                let w = [force.x, force.y, force.z, torque.x, torque.y, torque.z];
+                let jac = mb.body_jacobian(link.link_id());
+                for (r, &k) in coords.iter().enumerate() {
+                    f[k] += (0..6).map(|i| jac[(i, r)] * w[i]).sum::<f64>();
+                }
+            }
+        }
+        f
     }
 
     fn multibody(&self, link: MultibodyLinkId) -> &Multibody {
@@ -180,13 +289,12 @@ impl World {
             .expect("multibody")
     }
 
-    /// Index of a link's coordinate in its multibody's generalized vectors. (rapier keeps
-    /// assembly ids crate-private; a link's velocity view starts there.)
+    /// Index of a link's coordinate in its multibody's generalized vectors.
     fn dof_of(&self, link: MultibodyLinkId) -> usize {
-        let mb = self.multibody(link);
-        let all = mb.generalized_velocity();
-        let own = mb.joint_velocity(mb.link(link.id).expect("link"));
-        (own.as_ptr() as usize - all.as_ptr() as usize) / std::mem::size_of::<f64>()
+        self.multibody(link)
+            .link(link.id)
+            .expect("link")
+            .assembly_id()
     }
 
     /// Generalized velocities (rad/s): primary joints, then free gears.

@@ -78,14 +78,14 @@ pub struct Verification {
     pub model: String,
     /// Structure label.
     pub label: String,
-    /// Mesh modes with the geometric stiffness, Hz.
-    pub geometric_modes: sim::Modes,
-    /// Mesh modes as simulated, Hz.
-    pub simulated_modes: sim::Modes,
-    /// Cap on each mesh's own frequency, rad/s (None: geometric stiffness).
-    pub frequency_cap: Option<f64>,
+    /// Mesh modes (geometric stiffness, every mesh in contact), Hz.
+    pub modes: sim::Modes,
+    /// How mesh forces enter a step.
+    pub mesh_scheme: sim::MeshScheme,
     /// Time step, s.
     pub dt: f64,
+    /// The bounds on the time step, s.
+    pub time_step: sim::TimeStep,
     /// Controller bandwidth, Hz.
     pub bandwidth: f64,
     /// Backlash of every mesh, m (smallest, largest).
@@ -128,8 +128,8 @@ pub struct RunVerdicts<'a> {
     pub bandwidth: f64,
     /// Backlash of every mesh, m (smallest, largest).
     pub backlash: (f64, f64),
-    /// Mesh modes as simulated, Hz.
-    pub simulated_modes: &'a sim::Modes,
+    /// Mesh modes, Hz.
+    pub modes: &'a sim::Modes,
     /// Faults injected into the plant (negative controls).
     pub faults: &'a sim::Faults,
     /// The plant profile.
@@ -148,7 +148,7 @@ impl<'a> RunVerdicts<'a> {
             dt: v.dt,
             bandwidth: v.bandwidth,
             backlash: v.backlash,
-            simulated_modes: &v.simulated_modes,
+            modes: &v.modes,
             faults: &v.faults,
             plant: &v.plant,
             verdicts: v.verdicts.iter().filter(|x| x.concerns(run)).collect(),
@@ -392,14 +392,14 @@ pub fn simulate(
 fn describe(p: &Prepared) -> String {
     let mech = &p.mech;
     format!(
-        "{}: {} gears, {} meshes; lowest mesh mode {:.1} Hz geometric, {:.1} Hz simulated; stiffest {:.0} Hz -> dt {:.3e} s",
+        "{}: {} gears, {} meshes; mesh modes {:.1} Hz to {:.0} Hz; dt {:.3e} s, set by {}",
         mech.name,
         mech.train.gears.len(),
         mech.train.meshes.len(),
-        p.geometric.lowest,
-        p.simulated.lowest,
-        p.simulated.stiffest,
-        p.dt
+        p.modes.lowest,
+        p.modes.stiffest,
+        p.dt,
+        p.step.binding()
     )
 }
 
@@ -418,10 +418,10 @@ impl Verification {
         Verification {
             model: mech.name.clone(),
             label: mech.structure.clone(),
-            geometric_modes: p.geometric,
-            simulated_modes: p.simulated,
-            frequency_cap: p.frequency_cap,
+            modes: p.modes,
+            mesh_scheme: p.conditions.mesh_scheme,
             dt: p.dt,
+            time_step: p.step.clone(),
             bandwidth: p.conditions.bandwidth,
             backlash,
             tracking: None,

@@ -1,0 +1,182 @@
+//! The linearly implicit mesh scheme against the explicit one at a small step, both at the
+//! meshes' geometric stiffness, on the paper's train: a short reversal run and a motor
+//! failure (the drive then conventional, its lines rattling in their backlash).
+
+use rbr::sim::{self, Allocation, Conditions, MeshScheme, Prepared, Tracker};
+mod common;
+use common::mechanism;
+
+/// What the comparison needs of a run, sampled at every controller update.
+struct Record {
+    /// Per sample, per mesh: force, N.
+    forces: Vec<Vec<f64>>,
+    /// Per sample: largest joint error, rad.
+    errors: Vec<f64>,
+    stats: sim::RunStats,
+}
+
+fn record(tracker: &mut Tracker, until: f64) -> Record {
+    let mut forces = Vec::new();
+    let mut errors = Vec::new();
+    tracker
+        .run(until, &mut |s| {
+            forces.push(s.meshes.iter().map(|l| l.force).collect());
+            let n = s.desired.len();
+            errors.push((s.positions.rows(0, n) - s.desired).amax());
+        })
+        .unwrap();
+    Record {
+        forces,
+        errors,
+        stats: tracker.stats(),
+    }
+}
+
+/// How far a run departs from the reference.
+struct Departure {
+    /// Largest difference of a mesh force at the same instant, over that mesh's peak.
+    force: f64,
+    /// Largest difference of a mesh's mean force, over that mesh's peak.
+    mean_force: f64,
+    /// Relative difference of the largest joint error.
+    error: f64,
+    /// Relative difference of the RMS joint error.
+    rms_error: f64,
+}
+
+fn compare(name: &str, run: &Record, reference: &Record) -> Departure {
+    let samples = reference.forces.len();
+    assert_eq!(
+        run.forces.len(),
+        samples,
+        "{name}: the same controller updates"
+    );
+    let meshes = reference.forces[0].len();
+    let (mut force, mut mean_force) = (0.0f64, 0.0f64);
+    for m in 0..meshes {
+        let peak = (0..samples)
+            .map(|s| reference.forces[s][m].abs())
+            .fold(0.0, f64::max);
+        let diff = (0..samples)
+            .map(|s| (run.forces[s][m] - reference.forces[s][m]).abs())
+            .fold(0.0, f64::max);
+        let mean = |r: &Record| (0..samples).map(|s| r.forces[s][m]).sum::<f64>() / samples as f64;
+        force = force.max(diff / peak);
+        mean_force = mean_force.max((mean(run) - mean(reference)).abs() / peak);
+    }
+    let largest = |r: &Record| r.errors.iter().copied().fold(0.0, f64::max);
+    let d = Departure {
+        force,
+        mean_force,
+        error: (largest(run) - largest(reference)).abs() / largest(reference),
+        rms_error: (run.stats.rms_error - reference.stats.rms_error).abs()
+            / reference.stats.rms_error,
+    };
+    eprintln!(
+        "{name}: mesh forces within {:.3} % of their peaks (means {:.3} %); largest joint error {:.4e} vs {:.4e} rad ({:.2} %), RMS {:.2} %\n  contact losses {:?}\n       reference {:?}\n  force reversals {:?}\n        reference {:?}\n  wall {:.2} s vs {:.2} s",
+        d.force * 100.0,
+        d.mean_force * 100.0,
+        largest(run),
+        largest(reference),
+        d.error * 100.0,
+        d.rms_error * 100.0,
+        run.stats.contact_losses,
+        reference.stats.contact_losses,
+        run.stats.force_reversals,
+        reference.stats.force_reversals,
+        run.stats.timing.wall_s,
+        reference.stats.timing.wall_s,
+    );
+    d
+}
+
+#[test]
+fn implicit_meshes_match_the_explicit_scheme_at_a_small_step() {
+    let mech = mechanism("chen-yao-3dof");
+    let implicit = Prepared::new(&mech, &Conditions::default());
+    let explicit = Prepared::new(
+        &mech,
+        &Conditions {
+            mesh_scheme: MeshScheme::Explicit,
+            ..Conditions::default()
+        },
+    );
+    eprintln!(
+        "dt: implicit {:.3e} s ({}), explicit {:.3e} s ({})",
+        implicit.dt,
+        implicit.step.binding(),
+        explicit.dt,
+        explicit.step.binding()
+    );
+    assert!(implicit.dt >= 40.0 * explicit.dt);
+    let traj = rbr::verify::reversal_plan(&implicit).trajectory;
+    // Reversal, 60 ms: every mesh stays on its flank, so forces compare instant by instant.
+    let reversal = |p: &Prepared| {
+        let mut t = Tracker::new(p, traj.clone(), Allocation::Redundant);
+        record(&mut t, 0.06)
+    };
+    let (run, reference) = (reversal(&implicit), reversal(&explicit));
+    let d = compare("reversal", &run, &reference);
+    assert!(d.force < 0.01, "mesh forces within 1 % of their peaks");
+    assert!(
+        d.error < 0.02 && d.rms_error < 0.02,
+        "joint errors within 2 %"
+    );
+    assert_eq!(run.stats.contact_losses, reference.stats.contact_losses);
+    assert_eq!(run.stats.force_reversals, reference.stats.force_reversals);
+
+    // Motor 3 fails at 20 ms; 50 ms of the conventional drive that is left, every line
+    // crossing its backlash as its torque reverses. Rattling is chaotic: the instant of
+    // each bounce, and so the force at a given instant, is not converged even in the
+    // explicit reference, so what converges is compared: the mean mesh forces (momentum
+    // passed through each mesh), the band crossings (force reversals), which meshes lose
+    // contact, and the joint errors. The reference's own spread is measured alongside, by
+    // halving its step, and each bound is the requirement on top of that spread.
+    let failure = |p: &Prepared| {
+        let mut t = Tracker::new(p, traj.clone(), Allocation::Redundant);
+        t.run(0.02, &mut |_| {}).unwrap();
+        let mut f = t.fork();
+        f.fail_motor(2);
+        record(&mut f, 0.07)
+    };
+    let half = Prepared::new(
+        &mech,
+        &Conditions {
+            mesh_scheme: MeshScheme::Explicit,
+            steps_per_period: 2.0 * Conditions::default().steps_per_period,
+            ..Conditions::default()
+        },
+    );
+    let (run, reference, refined) = (failure(&implicit), failure(&explicit), failure(&half));
+    let spread = compare("failure, explicit at half its step", &refined, &reference);
+    let d = compare("failure of motor 3", &run, &reference);
+    assert!(
+        d.mean_force < 0.01 + spread.mean_force,
+        "mean mesh forces within 1 % of their peaks"
+    );
+    assert!(
+        d.error < 0.02 + spread.error && d.rms_error < 0.02 + spread.rms_error,
+        "joint errors within 2 %"
+    );
+    let crossings = |r: &Record| r.stats.force_reversals.iter().sum::<usize>();
+    assert!(crossings(&reference) > 20, "the lines rattle");
+    for m in 0..reference.stats.force_reversals.len() {
+        let (a, b, c) = (
+            run.stats.force_reversals[m],
+            reference.stats.force_reversals[m],
+            refined.stats.force_reversals[m],
+        );
+        assert!(
+            a.abs_diff(b) <= 2 + c.abs_diff(b),
+            "mesh {}: {a} band crossings vs {b} ({c} at half the step)",
+            m + 1
+        );
+    }
+    let losing =
+        |r: &Record| -> Vec<bool> { r.stats.contact_losses.iter().map(|&c| c > 0).collect() };
+    assert_eq!(
+        losing(&run),
+        losing(&reference),
+        "the same meshes lose contact"
+    );
+}
