@@ -1,6 +1,9 @@
 //! Benchmarks. Targets: enumerating n = 6 in under 100 ms, the paper's design in under
-//! 1 ms, design + layout + URDF of the paper's model under 50 ms (release, 2-core machine). Baselines in the same run: enumerating n = 5, and
-//! one bare solve of the inertia-match equations for the paper's pattern.
+//! 1 ms, design + layout + URDF of the paper's model under 50 ms; the paper's `reversal` at
+//! real time or faster, `rbr verify` of the paper's model within 15 s, the UR5e at 0.3 x
+//! real time (release, 2-core machine). Baselines in the same run: enumerating n = 5, one
+//! bare solve of the inertia-match equations for the paper's pattern, and the bare rapier
+//! step of each simulated mechanism.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rbr::design::family::InertiaMatch;
@@ -90,77 +93,88 @@ fn arms(c: &mut Criterion) {
     group.finish();
 }
 
-fn simulation(c: &mut Criterion) {
-    let model = rbr::model::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/models/chen-yao-3dof.toml"
-    )))
-    .expect("shipped model");
-    let d = rbr::design::design(&model).expect("design");
+/// The mechanism `rbr verify` simulates for a shipped model: the gear-aware match applied,
+/// the train laid out, prepared with the default conditions.
+fn verified(name: &str) -> (rbr::model::Model, rbr::design::Design, rbr::sim::Prepared) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models")
+        .join(format!("{name}.toml"));
+    let model = rbr::model::load(&path).expect("shipped model");
+    let rotor_only = rbr::design::design(&model).expect("design");
+    let (d, _) = rbr::train::matching::matched(&model, &rotor_only).expect("matched");
     let mech = rbr::train::mechanism::Mechanism::from_design(&model, &d).expect("layout");
+    let p = rbr::sim::Prepared::new(&mech, &rbr::sim::Conditions::default());
+    (model, rotor_only, p)
+}
+
+/// Simulation speed, each next to the bare rapier step of the same mechanism at the same
+/// time step (no forces, no controller): 100 ms of `reversal` as `rbr verify` runs it (the
+/// matched train, implicit meshes at their geometric stiffness, the planned trajectory),
+/// for the paper's model and the 6-joint UR5e; and the whole `rbr verify` of the paper's
+/// model without logs.
+fn simulation(c: &mut Criterion) {
     let g = nalgebra::Vector3::new(0.0, 0.0, -9.81);
-    let dt = 1e-6;
-    let steps = 1000;
-    c.bench_function(
-        "rapier step x1000, chen-yao-3dof bodies, no meshes (baseline)",
-        |b| {
-            let mut world = rbr::sim::world::World::new(&mech, &mech.posture, g, dt, 1);
+    let mut group = c.benchmark_group("simulation");
+    group.sample_size(10);
+    for name in ["chen-yao-3dof", "ur5e"] {
+        let (_, _, p) = verified(name);
+        let steps = 100;
+        group.bench_function(
+            format!("{name}: bare rapier step x{steps}, dt {:.0e} s (baseline)", p.dt),
+            |b| {
+                let mut world = rbr::sim::world::World::new(&p.mech, &p.mech.posture, g, p.dt, 1);
+                b.iter(|| {
+                    for _ in 0..steps {
+                        world.step();
+                    }
+                })
+            },
+        );
+        let traj = rbr::verify::reversal_plan(&p).trajectory;
+        group.bench_function(format!("{name}: reversal, 100 ms simulated"), |b| {
             b.iter(|| {
-                for _ in 0..steps {
-                    world.step();
-                }
+                rbr::sim::track(&p, traj.clone(), rbr::sim::Allocation::Redundant, 0.1)
+                    .expect("stable")
             })
-        },
-    );
-    c.bench_function("step x1000 with meshes, chen-yao-3dof", |b| {
-        let mut world = rbr::sim::world::World::new(&mech, &mech.posture, g, dt, 1);
-        let p0 = world.positions();
-        let drive = rbr::sim::drive_train::DriveTrain::new(&mech, &p0).expect("drive");
+        });
+        if name == "chen-yao-3dof" {
+            // The same slice logged at the default decimation (MCAP, and .rrd with the
+            // rerun feature; the PNG is drawn at the end of each run, outside the loop).
+            let dir = tempfile::tempdir().expect("temporary directory");
+            group.bench_function(format!("{name}: reversal, 100 ms simulated, logged"), |b| {
+                b.iter(|| {
+                    let mut log = rbr::logs::RunLog::create(
+                        dir.path(),
+                        "bench",
+                        &p.mech,
+                        rbr::logs::DEFAULT_EVERY,
+                    )
+                    .expect("writable");
+                    let mut tracker =
+                        rbr::sim::Tracker::new(&p, traj.clone(), rbr::sim::Allocation::Redundant);
+                    tracker
+                        .run(0.1, &mut |s| log.record(s).expect("written"))
+                        .expect("stable");
+                    log
+                })
+            });
+        }
+    }
+    let (model, design, _) = verified("chen-yao-3dof");
+    group.bench_function("chen-yao-3dof: rbr verify --no-log", |b| {
         b.iter(|| {
-            for _ in 0..steps {
-                let (p, v) = (world.positions(), world.velocities());
-                let loads = drive.loads(&p, &v);
-                world.reset_torques();
-                drive.apply(&mut world, &loads);
-                world.step();
-            }
-        })
-    });
-    // Wall time per simulated second: a 10 ms slice of the reversal scenario (controller,
-    // meshes, motors) at the prepared time step, to set against the bare steps above.
-    let prepared = rbr::sim::Prepared::new(&mech, &rbr::sim::Conditions::default());
-    let traj = rbr::verify::reversal_plan(&prepared).trajectory;
-    c.bench_function("reversal, 10 ms simulated, chen-yao-3dof", |b| {
-        b.iter(|| {
-            rbr::sim::track(
-                &prepared,
-                traj.clone(),
-                rbr::sim::Allocation::Redundant,
-                0.01,
+            rbr::verify::verify(
+                &model,
+                &design,
+                &rbr::sim::Faults::default(),
+                &rbr::sim::Plant::ideal(),
+                &|_| {},
+                None,
             )
-            .expect("stable")
+            .expect("verified")
         })
     });
-    // The same slice logged at the default decimation (MCAP, and .rrd with the rerun
-    // feature; the PNG is drawn at the end of each run, outside the loop).
-    let dir = tempfile::tempdir().expect("temporary directory");
-    c.bench_function("reversal, 10 ms simulated, logged, chen-yao-3dof", |b| {
-        b.iter(|| {
-            let mut log = rbr::logs::RunLog::create(
-                dir.path(),
-                "bench",
-                &prepared.mech,
-                rbr::logs::DEFAULT_EVERY,
-            )
-            .expect("writable");
-            let mut tracker =
-                rbr::sim::Tracker::new(&prepared, traj.clone(), rbr::sim::Allocation::Redundant);
-            tracker
-                .run(0.01, &mut |s| log.record(s).expect("written"))
-                .expect("stable");
-            log
-        })
-    });
+    group.finish();
 }
 
 criterion_group! {

@@ -472,7 +472,7 @@ fn conditions(v: &crate::verify::Verification) -> String {
     );
     let t = &v.time_step;
     s += &format!(
-        "  time step {:.3e} s, set by {}: the least of controller period / 4 ({:.3e} s), lowest mesh period / 20 ({:.3e} s){}, dividing the controller period; meshes {}
+        "  time step {:.3e} s, set by {}: the least of controller period / 2 ({:.3e} s), lowest mesh period / 20 ({:.3e} s){}, dividing the controller period; meshes {}
   backlash {:.1}-{:.1} um on every mesh
 ",
         v.dt,

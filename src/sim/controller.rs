@@ -223,11 +223,9 @@ fn rigid_torques(
             .zip(v.iter())
             .map(|(j, w)| j.damping * w),
     );
-    let tau = (m_tot * acc
-        + train::velocity_torques(&mech.arm, qs, v.as_slice(), &mech.train)
-            .expect("analysed train")
-        - world::gravity_torques(mech, qs, gravity))
-        * model_scale
+    let coriolis = train::velocity_torques_at(&mech.arm, qs, v.as_slice(), &mech.train, &m_tot)
+        .expect("analysed train");
+    let tau = (m_tot * acc + coriolis - world::gravity_torques(mech, qs, gravity)) * model_scale
         + damping;
     let spin = crate::sim::drive_train::gear_spin_rates(mech, qs, rates) * acc;
     let inertia = mech

@@ -74,7 +74,7 @@ impl Faults {
 impl Default for Conditions {
     /// Gravity 9.81 m/s^2 along -z, bandwidth up to 5 Hz and at most the lowest mesh mode
     /// over 20 (10 x is the least allowed; 20 x halves the compliance error the rigid-model
-    /// feedforward leaves), 5 kHz control, implicit meshes with 4 steps per controller
+    /// feedforward leaves), 5 kHz control, implicit meshes with 2 steps per controller
     /// period and 20 per lowest mesh period (20 per stiffest period for the explicit
     /// scheme), 50 ms preload hold.
     fn default() -> Self {
@@ -83,7 +83,7 @@ impl Default for Conditions {
             bandwidth: 5.0,
             control_period: 2e-4,
             mesh_scheme: MeshScheme::implicit(),
-            steps_per_control: 4.0,
+            steps_per_control: 2.0,
             steps_per_mode: 20.0,
             steps_per_period: 20.0,
             mode_margin: 20.0,

@@ -348,8 +348,6 @@ impl<'a> Tracker<'a> {
             let t = self.time();
             let (p, v) = (self.world.positions(), self.world.velocities());
             check_finite(mech, t, &p, &v)?;
-            // The meshes' state at the step's start (the friction's loads).
-            let state = self.drive.loads(&p, &v);
             let update = self.step % self.every == 0;
             // The motor torques of this step: a step's forces act from half a step before
             // its instant to half a step after, so on the step where the commands change
@@ -404,7 +402,8 @@ impl<'a> Tracker<'a> {
             world::apply_motor_torques(&mut self.world, &mech.train, &torques);
             self.step_torques = torques;
             if let Some(f) = &self.sensing.friction {
-                f.apply(&c.plant, &mut self.world, &v, &state, dt);
+                // Friction under the meshes' loads at the step's start.
+                f.apply(&c.plant, &mut self.world, &v, &self.drive.loads(&p, &v), dt);
             }
             let loads = self.stepper.loads(&self.drive, &self.world, &p, &v, dt);
             if update {

@@ -63,33 +63,41 @@ pub fn total_inertia(
 
 /// Coriolis and centrifugal joint torques of the rigid-mesh model at posture q (rad) and
 /// joint rates qd (rad/s), N m: `c = Mdot qd - 1/2 d(qd^T M qd)/dq` with `M = M_tot(q)`, so
-/// that `M_tot q'' + c = tau + gravity`. The derivatives of M_tot are central differences
-/// (step 1e-6 rad).
+/// that `M_tot q'' + c = tau + gravity`.
 pub fn velocity_torques(
     primary: &PrimaryArm,
     q: &[f64],
     qd: &[f64],
     train: &GearTrain,
 ) -> Result<DVector<f64>, LayoutError> {
+    velocity_torques_at(primary, q, qd, train, &total_inertia(primary, q, train)?)
+}
+
+/// [`velocity_torques`] given `m = M_tot(q)`: `c = sum_k qd_k (dM/dq_k) qd - 1/2 [qd^T
+/// (dM/dq_i) qd]_i`, the partial derivatives `dM/dq_k` forward differences (step 1e-6 rad,
+/// n more evaluations of M_tot).
+pub fn velocity_torques_at(
+    primary: &PrimaryArm,
+    q: &[f64],
+    qd: &[f64],
+    train: &GearTrain,
+    m: &DMatrix<f64>,
+) -> Result<DVector<f64>, LayoutError> {
     const H: f64 = 1e-6;
     let n = primary.dof();
     let v = DVector::from_column_slice(qd);
-    let at = |dir: &DVector<f64>, h: f64| {
-        let p: Vec<f64> = q.iter().zip(dir.iter()).map(|(x, d)| x + h * d).collect();
-        total_inertia(primary, &p, train)
-    };
-    // d M / d q_k along the unit vector e, times 2H.
-    let diff =
-        |e: &DVector<f64>| -> Result<DMatrix<f64>, LayoutError> { Ok(at(e, H)? - at(e, -H)?) };
-    let speed = v.norm();
     let mut c = DVector::zeros(n);
-    if speed == 0.0 {
+    if v.norm() == 0.0 {
         return Ok(c);
     }
-    c += diff(&(&v / speed))? * &v * (speed / (2.0 * H));
-    for i in 0..n {
-        let dm = diff(&DVector::from_fn(n, |k, _| f64::from(u8::from(k == i))))?;
-        c[i] -= 0.5 * v.dot(&(dm * &v)) / (2.0 * H);
+    let mut p = q.to_vec();
+    for k in 0..n {
+        p[k] = q[k] + H;
+        let dm = (total_inertia(primary, &p, train)? - m) / H;
+        p[k] = q[k];
+        let dm_v = &dm * &v;
+        c += &dm_v * v[k];
+        c[k] -= 0.5 * v.dot(&dm_v);
     }
     Ok(c)
 }

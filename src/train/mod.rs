@@ -26,7 +26,9 @@ pub use graph::{
     TrainChecks, bearing_relative_to_carrier, check, gear_rates, realized_structure_matrix,
     structure_matrix,
 };
-pub use inertia::{inertia_from_rates, secondary_inertia, total_inertia, velocity_torques};
+pub use inertia::{
+    inertia_from_rates, secondary_inertia, total_inertia, velocity_torques, velocity_torques_at,
+};
 pub use layout::layout;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
