@@ -120,7 +120,10 @@ fn simulation(c: &mut Criterion) {
         let (_, _, p) = verified(name);
         let steps = 100;
         group.bench_function(
-            format!("{name}: bare rapier step x{steps}, dt {:.0e} s (baseline)", p.dt),
+            format!(
+                "{name}: bare rapier step x{steps}, dt {:.0e} s (baseline)",
+                p.dt
+            ),
             |b| {
                 let mut world = rbr::sim::world::World::new(&p.mech, &p.mech.posture, g, p.dt, 1);
                 b.iter(|| {

@@ -30,19 +30,19 @@ pub enum MeshScheme {
 }
 
 impl MeshScheme {
-    /// The implicit scheme used by runs: theta 0.6, beta 0.4. A linear mesh oscillator's
+    /// The implicit scheme used by runs: theta 0.65, beta 0.35. A linear mesh oscillator's
     /// amplitude then shrinks per step by `sqrt((1 + beta H) / (1 + theta H))`,
     /// `H = (omega dt)^2`: a resolved mode (H small) gets a numerical damping ratio of
-    /// about `0.1 omega dt` (0.005 for a 160 Hz mode at 50 us), an unresolved one loses at
-    /// most 18 % of its amplitude per step. Backward Euler (1, 0) makes every
-    /// unresolved impact inelastic and halves the band crossings of a rattling line; the
-    /// energy-preserving (0.5, 0.5) lets unresolved impacts ring on (40 % more crossings
-    /// than the explicit reference); (0.25, 0.25) goes unstable at impacts (measured on the
-    /// paper's train at dt 50 us, a line rattling after its motor failed).
+    /// about `0.15 omega dt` (0.015 for a 160 Hz mode at 100 us), an unresolved one loses at
+    /// most 27 % of its amplitude per step. Measured on the paper's train at dt 100 us, a
+    /// line rattling after its motor failed, against the explicit scheme at 1 us (56 band
+    /// crossings): (0.65, 0.35) gives 58; (0.6, 0.4) 82, its light idlers bouncing between
+    /// flanks; (0.7, 0.3) 48; (0.8, 0.2) 38 and backward Euler (1, 0) 34, their impacts
+    /// ever less elastic and the joint errors 5-8 % off; (0.25, 0.25) goes unstable.
     pub fn implicit() -> MeshScheme {
         MeshScheme::Implicit(ImplicitWeights {
-            theta: 0.6,
-            beta: 0.4,
+            theta: 0.65,
+            beta: 0.35,
         })
     }
 }

@@ -104,6 +104,9 @@ pub fn probe(
             (m * w_hold * w_hold, 2.0 * m * w_hold)
         })
         .collect();
+    if held {
+        world.hold_joints(&spring, &q0);
+    }
     let steps = (duration / p.dt).round() as usize;
     let average_from = ((duration - 4.0 * period) / p.dt).round() as usize;
     let every = ((c.control_period / p.dt).round() as usize).max(1);
@@ -136,16 +139,10 @@ pub fn probe(
         let applied: Vec<f64> = (0..xi.len()).map(|k| motors[k].applied(xi[k])).collect();
         world.reset_torques();
         world::apply_motor_torques(&mut world, &mech.train, &applied);
-        if held {
-            let posed = mech.arm.pose(&theta);
+        if held && step >= average_from {
+            // The holding springs' torque (rapier applies it, implicitly).
             for j in 0..n {
-                let tau = -spring[j].0 * (pos[j] - q0[j]) - spring[j].1 * vel[j];
-                let axis = posed.axes[j] * tau;
-                world.add_torque(world.links[j + 1], &axis);
-                world.add_torque(world.links[j], &(-axis));
-                if step >= average_from {
-                    holding[j] += tau;
-                }
+                holding[j] += -spring[j].0 * (pos[j] - q0[j]) - spring[j].1 * vel[j];
             }
         }
         let loads = stepper.loads(&drive, &world, &pos, &vel, p.dt);

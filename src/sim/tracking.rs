@@ -528,8 +528,9 @@ impl<'a> Tracker<'a> {
     }
 }
 
-/// What a trajectory asks of the rigid model (the arm exactly on the reference, sampled at
-/// 1 kHz): roughly what a run will.
+/// What a trajectory asks of the rigid model (the arm exactly on the reference, sampled 50
+/// times per period of its fastest joint, so a peak is missed by at most 0.2 %): roughly
+/// what a run will.
 #[derive(Clone, Debug, Serialize)]
 pub struct RigidPreview {
     /// Largest motor command relative to its limit.
@@ -547,7 +548,9 @@ pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> Rigi
     let n = mech.arm.dof();
     let mut controller = Controller::new(mech, Allocation::Redundant, c);
     let q0 = DVector::from_column_slice(&mech.posture);
-    let samples = (duration * 1000.0).ceil() as usize;
+    let f_max = trajectory.frequency.iter().copied().fold(1e-3, f64::max);
+    let period = 1.0 / (50.0 * f_max);
+    let samples = (duration / period).ceil() as usize;
     let mut out = RigidPreview {
         peak_command: 0.0,
         torque_reversals: vec![0; n],
@@ -555,11 +558,11 @@ pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> Rigi
     };
     let mut sign = vec![0.0; n];
     for s in 0..=samples {
-        let t = s as f64 * 1e-3;
+        let t = s as f64 * period;
         let (dq, dv, _) = trajectory.at(t);
         let (tau, inertia, _) =
             controller.joint_torques(mech, &c.gravity, trajectory, &(&q0 + dq), &dv, t);
-        let xi = controller.distribute(mech, &tau, &inertia, 1e-3, c.preload_hold);
+        let xi = controller.distribute(mech, &tau, &inertia, period, c.preload_hold);
         for k in 0..xi.len() {
             out.peak_command = out.peak_command.max(xi[k].abs() / controller.limit[k]);
         }

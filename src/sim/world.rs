@@ -335,6 +335,27 @@ impl World {
         self.physics.step();
     }
 
+    /// Hold each primary joint j with a spring-damper `(k_j N m/rad, c_j N m s/rad)` about
+    /// the angle `rest_j` (rad), integrated implicitly by rapier (its joint springs and
+    /// joint damping): stiff against the links' own inertia, it stays stable at any step.
+    pub fn hold_joints(&mut self, springs: &[(f64, f64)], rest: &[f64]) {
+        for (k, (&(stiffness, damping), &angle)) in springs.iter().zip(rest).enumerate() {
+            let l = self.coords[k];
+            let dof = self.dof_of(l);
+            let mb = self
+                .physics
+                .multibody_joints
+                .get_multibody_mut(l.multibody)
+                .expect("multibody");
+            // The revolute joint's free axis is its local x, rapier's angular axis 3.
+            mb.link_mut(l.id)
+                .expect("link")
+                .joint
+                .set_spring(3, stiffness, angle);
+            mb.damping_mut()[dof] += damping;
+        }
+    }
+
     /// The URDF's joint damping on the primary joints, zero on gears.
     fn set_damping(&mut self, mech: &Mechanism) {
         let coords = self.coords.clone();

@@ -33,20 +33,21 @@ pub fn inertia_from_rates(
     let n = primary.dof();
     let posed = primary.pose(q);
     let mut m = DMatrix::zeros(n, n);
+    let twists: Vec<_> = (0..n).map(|j| posed.twist(j)).collect();
+    let mut jac = DMatrix::zeros(6, n);
     for (g, gear) in train.gears.iter().enumerate() {
         let pose = posed.link_poses[gear.bearing] * gear.origin.isometry();
         let spatial = gear.rigid_inertia().spatial_at(&pose);
         let spin = arm::twist(&(pose.rotation * Vector3::z()), &pose.translation.vector);
-        let mut jac = DMatrix::zeros(6, n);
         for j in 0..n {
             let mut col = spin * c[(g, j)];
             if j < gear.bearing {
-                col += posed.twist(j);
+                col += twists[j];
             }
             jac.set_column(j, &col);
         }
-        let s = DMatrix::from_fn(6, 6, |a, b| spatial[(a, b)]);
-        m += jac.transpose() * s * &jac;
+        // m += J^T S J
+        m.quadform(1.0, &spatial, &jac, 1.0);
     }
     m
 }

@@ -146,7 +146,8 @@ fn bisect(ok: impl Fn(f64) -> bool) -> f64 {
         return 1.0;
     }
     let (mut lo, mut hi) = (0.0, 1.0);
-    for _ in 0..30 {
+    // 2^-16: the scale to 1.5e-5 of its range.
+    for _ in 0..16 {
         let mid = 0.5 * (lo + hi);
         if ok(mid) {
             lo = mid;
@@ -359,7 +360,11 @@ fn failure_runs(
                 move || match job {
                     Job::Failure(k, mut f) => {
                         logged(logs, &format!("failure-motor{}", k + 1), &p.mech, |o| {
-                            f.run(duration, o).map(|()| f.stats())
+                            // A run that stops keeps what it counted up to the stop.
+                            let stop = Divergence::recorded(f.run(duration, o))?;
+                            let mut stats = f.stats();
+                            stats.stopped = stop.map(|d| d.to_string());
+                            Ok(stats)
                         })
                     }
                     Job::Conventional(k) => conventional_run(k, None).map(|(_, late)| late),

@@ -402,9 +402,15 @@ pub fn fail_safe(
     let mut in_backlash: Vec<String> = failures.iter().flat_map(|f| meshes.backlash(f).1).collect();
     in_backlash.sort();
     in_backlash.dedup();
+    let stopped = |r: &RunStats| {
+        r.stopped
+            .as_ref()
+            .map_or(String::new(), |why| format!(" (the run stopped: {why})"))
+    };
+    let any_stopped = failures.iter().chain(bases).any(|r| r.stopped.is_some());
     let mut v = Verdict::new(
         &FAIL_SAFE,
-        ratio(worst) <= FAIL_SAFE_FACTOR,
+        ratio(worst) <= FAIL_SAFE_FACTOR && !any_stopped,
         ratio(worst),
         FAIL_SAFE_FACTOR,
         format!(
@@ -416,8 +422,8 @@ pub fn fail_safe(
                 .zip(bases)
                 .enumerate()
                 .map(|(k, (f, b))| format!(
-                    "motor {} fails: error {:.3e} rad at {:.0} ms after the failure (conventional drive of the other lines, same window: {:.3e} rad at {:.0} ms), {} saturated updates, peak command {:.2} of the limit; in backlash: {}",
-                    k + 1, f.max_error, (f.max_error_time - failure_time) * 1e3, b.max_error, (b.max_error_time - failure_time) * 1e3, f.saturated, f.peak_torque_fraction, meshes.backlash(f).0
+                    "motor {} fails: error {:.3e} rad at {:.0} ms after the failure{} (conventional drive of the other lines, same window: {:.3e} rad at {:.0} ms{}), {} saturated updates, peak command {:.2} of the limit; in backlash: {}",
+                    k + 1, f.max_error, (f.max_error_time - failure_time) * 1e3, stopped(f), b.max_error, (b.max_error_time - failure_time) * 1e3, stopped(b), f.saturated, f.peak_torque_fraction, meshes.backlash(f).0
                 ))
                 .collect::<Vec<_>>()
                 .join("; ")
