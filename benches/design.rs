@@ -125,12 +125,18 @@ fn simulation(c: &mut Criterion) {
                 p.dt
             ),
             |b| {
-                let mut world = rbr::sim::world::World::new(&p.mech, &p.mech.posture, g, p.dt, 1);
-                b.iter(|| {
-                    for _ in 0..steps {
-                        world.step();
-                    }
-                })
+                // From a fresh world each time: a world stepped on and on without its
+                // drive falls, and its bodies come to rest and sleep.
+                b.iter_batched(
+                    || rbr::sim::world::World::new(&p.mech, &p.mech.posture, g, p.dt, 1),
+                    |mut world| {
+                        for _ in 0..steps {
+                            world.step();
+                        }
+                        world
+                    },
+                    criterion::BatchSize::LargeInput,
+                )
             },
         );
         let traj = rbr::verify::reversal_plan(&p).trajectory;

@@ -151,29 +151,26 @@ pub struct TimeStep {
 }
 
 impl TimeStep {
-    /// The time step: the least bound, shortened to divide the controller period.
-    pub fn dt(&self) -> f64 {
-        let bound = [
+    /// The least bound, s.
+    fn least(&self) -> f64 {
+        [
             Some(self.control),
             Some(self.lowest_mode),
             self.stiffest_mode,
         ]
         .into_iter()
         .flatten()
-        .fold(f64::INFINITY, f64::min);
-        self.control_period / (self.control_period / bound * (1.0 - 1e-9)).ceil()
+        .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The time step: the least bound, shortened to divide the controller period.
+    pub fn dt(&self) -> f64 {
+        self.control_period / (self.control_period / self.least() * (1.0 - 1e-9)).ceil()
     }
 
     /// Which bound sets the time step.
     pub fn binding(&self) -> &'static str {
-        let least = [
-            Some(self.control),
-            Some(self.lowest_mode),
-            self.stiffest_mode,
-        ]
-        .into_iter()
-        .flatten()
-        .fold(f64::INFINITY, f64::min);
+        let least = self.least();
         if self.stiffest_mode == Some(least) {
             "the stiffest mesh mode (explicit scheme)"
         } else if self.lowest_mode == least {

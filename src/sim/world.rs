@@ -216,16 +216,23 @@ impl World {
         }
     }
 
-    /// Solve `M x = b` in place for every column of `b` (rows: generalized coordinates), M
-    /// the block-diagonal mass matrix rapier factored for its last step (kg m^2, with its
-    /// implicit joint damping `dt D`).
-    pub fn solve_mass(&self, b: &mut nalgebra::DMatrix<f64>) {
-        for (index, coords) in &self.blocks {
+    /// Each multibody with its generalized coordinates in its DoF order.
+    fn block_multibodies(&self) -> impl Iterator<Item = (&Multibody, &[usize])> {
+        self.blocks.iter().map(|(index, coords)| {
             let mb = self
                 .physics
                 .multibody_joints
                 .get_multibody(*index)
                 .expect("multibody");
+            (mb, coords.as_slice())
+        })
+    }
+
+    /// Solve `M x = b` in place for every column of `b` (rows: generalized coordinates), M
+    /// the block-diagonal mass matrix rapier factored for its last step (kg m^2, with its
+    /// implicit joint damping `dt D`).
+    pub fn solve_mass(&self, b: &mut nalgebra::DMatrix<f64>) {
+        for (mb, coords) in self.block_multibodies() {
             let mut x =
                 nalgebra::DMatrix::from_fn(coords.len(), b.ncols(), |r, c| b[(coords[r], c)]);
             mb.inv_augmented_mass().solve_mut(&mut x);
@@ -238,13 +245,8 @@ impl World {
     /// Generalized accelerations of the last step (rad/s^2): `v_next = v + dt a`.
     pub fn accelerations(&self) -> DVector<f64> {
         let mut a = DVector::zeros(self.coords.len());
-        for (index, coords) in &self.blocks {
-            let acc = self
-                .physics
-                .multibody_joints
-                .get_multibody(*index)
-                .expect("multibody")
-                .generalized_acceleration();
+        for (mb, coords) in self.block_multibodies() {
+            let acc = mb.generalized_acceleration();
             for (r, &k) in coords.iter().enumerate() {
                 a[k] = acc[r];
             }
@@ -257,12 +259,7 @@ impl World {
     pub fn applied_forces(&self, with_gravity: bool) -> DVector<f64> {
         let mut f = DVector::zeros(self.coords.len());
         let g = self.physics.gravity;
-        for (index, coords) in &self.blocks {
-            let mb = self
-                .physics
-                .multibody_joints
-                .get_multibody(*index)
-                .expect("multibody");
+        for (mb, coords) in self.block_multibodies() {
             for link in mb.links() {
                 let rb = &self.physics.bodies[link.rigid_body_handle()];
                 let force = rb.user_force()

@@ -59,7 +59,7 @@ pub struct Alternative {
     /// What it is: `rotor-only match`, `line 2 ratio x1.3`, `next structure <label>`.
     pub design: String,
     /// Measured capacity (smallest singular value of the measured G), rad/s^2 per N m;
-    /// None if its train could not be laid out (`note` says why).
+    /// None if its train could not be laid out or its probe stopped (`note` says why).
     pub measured: Option<f64>,
     /// Theoretical capacity of its laid-out train, rad/s^2 per N m.
     pub theory: Option<f64>,
@@ -327,15 +327,23 @@ fn alternatives(
         progress(&format!("capacity of an alternative design: {name}"));
         let mech = d.and_then(|d| Mechanism::from_design(model, &d).map_err(|e| e.message));
         out.push(match mech {
-            Ok(m) => {
-                let probes = accel(&Prepared::like(&m, p), None)?;
-                Alternative {
+            Ok(m) => match accel(&Prepared::like(&m, p), None) {
+                Ok(probes) => Alternative {
                     design: name,
                     measured: Some(probes.capacity_measured),
                     theory: Some(probes.capacity_theory),
                     note: String::new(),
-                }
-            }
+                },
+                // An alternative whose probe diverges is not measured (an interruption
+                // still stops everything).
+                Err(d) if !d.is_interrupt() => Alternative {
+                    design: name,
+                    measured: None,
+                    theory: None,
+                    note: format!("its accel probe stopped: {d}"),
+                },
+                Err(d) => return Err(d.into()),
+            },
             Err(why) => Alternative {
                 design: name,
                 measured: None,
