@@ -280,7 +280,7 @@ fn restoring_preload(
 }
 
 /// The designs the capacity verdict compares with, each measured by `accel` on equal
-/// terms (the verified design's softening and conditions): the paper's rotor-only match (if
+/// terms (the verified design's conditions and time step): the paper's rotor-only match (if
 /// the verified design is the gear-aware one), each first-stage ratio alone x(1 -/+
 /// [`RATIO_PERTURBATION`]), and the matched design of the next-ranked admissible structure.
 fn alternatives(
