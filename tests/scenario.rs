@@ -151,3 +151,27 @@ fn probes_measure_the_structure_matrix_and_the_acceleration_map() {
     assert!(a.acceleration_error < 0.01, "{a:?}");
     assert!((a.capacity_measured - a.capacity_theory).abs() < 0.01 * a.capacity_theory);
 }
+
+#[test]
+fn encoder_noise_about_zero_torque_is_not_a_reversal() {
+    // articulated-3dof held at its posture on the realistic plant: joint 1 (vertical axis)
+    // needs no torque, so its commanded torque is encoder noise about zero. Without the
+    // band of one encoder count's feedback torque it flipped sign thousands of times
+    // (4132 in a 1.35 s reversal run); with it, holding reverses no joint's torque. On
+    // the ideal plant the band is zero and the reversal trajectory's torques reverse as
+    // planned.
+    let mech = mechanism("articulated-3dof");
+    let realistic = Prepared::new(
+        &mech,
+        &Conditions {
+            plant: rbr::sim::Plant::realistic(),
+            ..Conditions::default()
+        },
+    );
+    let held = sim::track(&realistic, Sinusoid::hold(3), Allocation::Redundant, 0.3).unwrap();
+    assert_eq!(held.torque_reversals, vec![0, 0, 0], "{held:?}");
+    let ideal = Prepared::new(&mech, &Conditions::default());
+    let traj = verify::reversal_plan(&ideal).trajectory;
+    let run = sim::track(&ideal, traj, Allocation::Redundant, 0.6).unwrap();
+    assert!(run.torque_reversals.iter().any(|&r| r >= 2), "{run:?}");
+}

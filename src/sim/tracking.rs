@@ -144,6 +144,10 @@ impl RunStats {
 #[derive(Clone, Debug)]
 struct Edges {
     torque_sign: Vec<f64>,
+    /// Per joint: a torque sign counts only beyond this magnitude (N m): the torque the
+    /// controller's feedback puts out for one count of its encoders (zero with exact
+    /// sensors), so sensor noise about zero is not a reversal.
+    torque_band: Vec<f64>,
     flank: Vec<Flank>,
     loaded: Vec<Flank>,
 }
@@ -258,6 +262,7 @@ impl<'a> Tracker<'a> {
             joint_torque: DVector::zeros(n),
             edges: Edges {
                 torque_sign: vec![0.0; n],
+                torque_band: sensor_torque_band(mech, &controller, &prepared.conditions),
                 flank: vec![Flank::None; meshes],
                 loaded: vec![Flank::None; meshes],
             },
@@ -473,6 +478,9 @@ impl<'a> Tracker<'a> {
         self.joint_torque = &self.controller.a * DVector::from_column_slice(&self.applied);
         let last = &mut self.edges.torque_sign;
         for j in 0..self.joint_torque.len() {
+            if self.joint_torque[j].abs() <= self.edges.torque_band[j] {
+                continue;
+            }
             let sign = self.joint_torque[j].signum();
             if last[j] != 0.0 && sign != last[j] {
                 self.stats.torque_reversals[j] += 1;
@@ -526,6 +534,42 @@ impl<'a> Tracker<'a> {
             ..self.stats.clone()
         }
     }
+}
+
+/// Per joint, the torque (N m) the controller's feedback puts out for one count of its
+/// encoders: `M_tot,jj (kp dq + kd dv_j)`, dq one joint-encoder count (rad), dv_j the joint
+/// rate from one motor-encoder count on each rotor differenced over a controller period
+/// (`sum_k |(A^T)^+_jk| dtheta / T`). Zero with exact sensors.
+fn sensor_torque_band(
+    mech: &Mechanism,
+    controller: &Controller,
+    c: &super::Conditions,
+) -> Vec<f64> {
+    let n = mech.arm.dof();
+    let count = |counts: u32| {
+        if counts == 0 {
+            0.0
+        } else {
+            2.0 * std::f64::consts::PI / f64::from(counts)
+        }
+    };
+    let (dq, dtheta) = (count(c.plant.joint_counts), count(c.plant.motor_counts));
+    if dq == 0.0 && dtheta == 0.0 {
+        return vec![0.0; n];
+    }
+    let m =
+        crate::train::total_inertia(&mech.arm, &mech.posture, &mech.train).expect("analysed train");
+    (0..n)
+        .map(|j| {
+            let dv: f64 = controller
+                .rate_map
+                .row(j)
+                .iter()
+                .map(|x| x.abs() * dtheta / c.control_period)
+                .sum();
+            m[(j, j)] * (controller.kp * dq + controller.kd * dv)
+        })
+        .collect()
 }
 
 /// What a trajectory asks of the rigid model (the arm exactly on the reference, sampled 50
