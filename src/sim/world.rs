@@ -286,6 +286,13 @@ impl World {
             .expect("multibody")
     }
 
+    fn multibody_mut(&mut self, link: MultibodyLinkId) -> &mut Multibody {
+        self.physics
+            .multibody_joints
+            .get_multibody_mut(link.multibody)
+            .expect("multibody")
+    }
+
     /// Index of a link's coordinate in its multibody's generalized vectors.
     fn dof_of(&self, link: MultibodyLinkId) -> usize {
         self.multibody(link)
@@ -339,11 +346,7 @@ impl World {
         for (k, (&(stiffness, damping), &angle)) in springs.iter().zip(rest).enumerate() {
             let l = self.coords[k];
             let dof = self.dof_of(l);
-            let mb = self
-                .physics
-                .multibody_joints
-                .get_multibody_mut(l.multibody)
-                .expect("multibody");
+            let mb = self.multibody_mut(l);
             // The revolute joint's free axis is its local x, rapier's angular axis 3.
             mb.link_mut(l.id)
                 .expect("link")
@@ -357,20 +360,12 @@ impl World {
     fn set_damping(&mut self, mech: &Mechanism) {
         let coords = self.coords.clone();
         let dofs: Vec<usize> = coords.iter().map(|&l| self.dof_of(l)).collect();
-        for l in &coords {
-            let mb = self
-                .physics
-                .multibody_joints
-                .get_multibody_mut(l.multibody)
-                .expect("multibody");
+        for &l in &coords {
+            let mb = self.multibody_mut(l);
             mb.damping_mut().fill(0.0);
         }
         for (k, joint) in mech.arm.joints.iter().enumerate() {
-            let mb = self
-                .physics
-                .multibody_joints
-                .get_multibody_mut(coords[k].multibody)
-                .expect("multibody");
+            let mb = self.multibody_mut(coords[k]);
             mb.damping_mut()[dofs[k]] = joint.damping;
         }
     }
@@ -387,14 +382,10 @@ impl World {
 
     /// Set the generalized velocities (rad/s, order of [`Self::positions`]).
     pub fn set_velocities(&mut self, v: &DVector<f64>) {
-        for (k, l) in self.coords.iter().copied().enumerate() {
+        for k in 0..self.coords.len() {
+            let l = self.coords[k];
             let dof = self.dof_of(l);
-            let mb = self
-                .physics
-                .multibody_joints
-                .get_multibody_mut(l.multibody)
-                .expect("multibody");
-            mb.generalized_velocity_mut()[dof] = v[k];
+            self.multibody_mut(l).generalized_velocity_mut()[dof] = v[k];
         }
     }
 }
