@@ -175,3 +175,18 @@ fn encoder_noise_about_zero_torque_is_not_a_reversal() {
     let run = sim::track(&ideal, traj, Allocation::Redundant, 0.6).unwrap();
     assert!(run.torque_reversals.iter().any(|&r| r >= 2), "{run:?}");
 }
+
+#[test]
+fn the_reversal_plan_says_when_the_motors_cannot_hold_the_arm() {
+    // so101-3dof's design: one motor's share of the null vector is 0.0024 of the largest,
+    // so its preload ring alone overloads the 0.05 N m motors at rest; the paper's holds.
+    let weak = Prepared::new(&mechanism("so101-3dof"), &Conditions::default());
+    let why = verify::reversal_plan(&weak).shortfall.expect("a shortfall");
+    assert!(
+        why.contains("the motors cannot hold the arm")
+            && why.contains("motor 3's share of the null vector is 0.0024"),
+        "{why}"
+    );
+    let paper = Prepared::new(&mechanism("chen-yao-3dof"), &Conditions::default());
+    assert!(verify::reversal_plan(&paper).shortfall.is_none());
+}

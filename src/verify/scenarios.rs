@@ -111,8 +111,25 @@ pub fn reversal_plan(p: &Prepared) -> ReversalPlan {
         }
     }
     let (trajectory, preview, lacking) = chosen.expect("one attempt");
+    // Even at rest the motors may not hold the arm: the preload ring alone can exceed
+    // their limits when one motor's share of the null vector is small.
+    let at_rest = sim::rigid_preview(p, &Sinusoid::hold(n), duration).peak_command;
+    let overload = (at_rest > 1.0).then(|| {
+        let a = crate::train::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
+        let direction: Vec<i8> = mech.train.motors.iter().map(|m| m.direction).collect();
+        let xi0 = crate::design::null_vector(&a, &direction);
+        let k = xi0.iamin();
+        format!(
+            "the motors cannot hold the arm at its posture: at rest the rigid model commands {:.2} of a motor's limit (gravity held, every motor at its preload); motor {}'s share of the null vector is {:.4} of the largest, so keeping it at its preload takes a preload ring {:.0} times its preload on the others; ",
+            at_rest,
+            k + 1,
+            xi0[k].abs() / xi0.amax(),
+            xi0.amax() / xi0[k].abs()
+        )
+    });
     let shortfall = (!lacking.is_empty()).then(|| {
-        lacking
+        overload.clone().unwrap_or_default()
+            + &lacking
             .iter()
             .map(|&j| {
                 format!(
