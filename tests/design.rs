@@ -8,6 +8,7 @@ use rbr::design::structures;
 use rbr::design::{self, Design};
 use rbr::model::{self, Model};
 use std::path::Path;
+mod common;
 
 const PAPER_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/chen-yao-3dof-mp.toml");
 
@@ -406,4 +407,33 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
     }
     eprintln!("{tried} structures designed from random A (n = 2..4)");
     assert!(tried > 300, "{tried} structures designed");
+}
+
+#[test]
+fn the_ranking_passes_over_a_design_whose_preload_ring_overloads_the_motors() {
+    // so101-3dof: the sparsest structure, g^3e-5, has a null vector whose smallest share is
+    // 0.0024 of its largest, so holding that motor at its preload (5 % of its limit) would
+    // take 425 x that preload on another motor. The ranking takes the next structure whose
+    // ring fits (largest / smallest share at most 1 / 0.05 = 20); named, g^3e-5 is designed.
+    let mut m = common::model("so101-3dof");
+    let d = design::design(&m).unwrap();
+    let share = |d: &Design| {
+        let a: Vec<f64> = d.null_vector.iter().map(|x| x.abs()).collect();
+        a.iter().copied().fold(f64::INFINITY, f64::min) / a.iter().copied().fold(0.0, f64::max)
+    };
+    assert_ne!(d.label, "g^3e-5");
+    assert!(
+        share(&d) >= m.preload_fraction,
+        "{}: {}",
+        d.label,
+        share(&d)
+    );
+    assert!(
+        d.passed_over
+            .iter()
+            .any(|(l, why)| l == "g^3e-5" && why.contains("preload"))
+    );
+    m.structure = Some("g^3e-5".into());
+    let named = design::design(&m).unwrap();
+    assert!(share(&named) < m.preload_fraction, "{}", share(&named));
 }

@@ -178,13 +178,19 @@ fn encoder_noise_about_zero_torque_is_not_a_reversal() {
 
 #[test]
 fn the_reversal_plan_says_when_the_motors_cannot_hold_the_arm() {
-    // so101-3dof's design: one motor's share of the null vector is 0.0024 of the largest,
-    // so its preload ring alone overloads the 0.05 N m motors at rest; the paper's holds.
-    let weak = Prepared::new(&mechanism("so101-3dof"), &Conditions::default());
+    // so101-3dof with structure g^3e-5 named (the ranking now passes it over): one motor's
+    // share of the null vector is 0.0024 of the largest, so its preload ring alone
+    // overloads the 0.05 N m motors at rest; the paper's design holds its arm.
+    let mut m = common::model("so101-3dof");
+    m.structure = Some("g^3e-5".into());
+    let d = rbr::design::design(&m).unwrap();
+    let (d, _) = rbr::train::matching::matched(&m, &d).unwrap();
+    let mech = rbr::train::mechanism::Mechanism::from_design(&m, &d).unwrap();
+    let weak = Prepared::new(&mech, &Conditions::default());
     let why = verify::reversal_plan(&weak).shortfall.expect("a shortfall");
     assert!(
         why.contains("the motors cannot hold the arm")
-            && why.contains("motor 3's share of the null vector is 0.0024"),
+            && why.contains("share of the null vector is 0.0024"),
         "{why}"
     );
     let paper = Prepared::new(&mechanism("chen-yao-3dof"), &Conditions::default());

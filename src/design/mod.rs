@@ -173,7 +173,8 @@ fn chosen_structure(model: &Model, zeros: &ZeroElements) -> Result<Option<Struct
 
 /// Design the mechanism of a model: its structure if given, otherwise the first
 /// admissible structure (ranked sparsest, motors nearest the base) that has a
-/// backlash-free inertia-matched solution.
+/// backlash-free inertia-matched solution whose preload ring fits the motors
+/// ([`preload_fits`]).
 pub fn design(model: &Model) -> Result<Design> {
     let zeros = zero_elements(&model.m_p);
     let candidates: Vec<StructurePattern> = match chosen_structure(model, &zeros)? {
@@ -192,8 +193,17 @@ pub fn design(model: &Model) -> Result<Design> {
         .field("primary.mass_matrix"));
     }
     let mut passed_over = Vec::new();
+    // A structure the model names is designed as named; one chosen here must also let
+    // every motor be held at its preload.
+    let chosen = model.structure.is_none();
     for p in &candidates {
-        match design_with(model, p, &zeros) {
+        match design_with(model, p, &zeros).and_then(|d| {
+            if chosen {
+                preload_fits(model, &d).map(|()| d)
+            } else {
+                Ok(d)
+            }
+        }) {
             Ok(mut d) => {
                 d.passed_over = passed_over;
                 return Ok(d);
@@ -228,7 +238,8 @@ pub fn design(model: &Model) -> Result<Design> {
 
 /// The design of the admissible structure ranked next after `d`'s (sparsest, motors
 /// nearest the base first; wrapping round to the first) that has a backlash-free
-/// inertia-matched solution for the model; None if no other structure has.
+/// inertia-matched solution for the model whose preload ring fits the motors; None if no
+/// other structure has.
 pub fn next_ranked(model: &Model, d: &Design) -> Option<Design> {
     let zeros = zero_elements(&model.m_p);
     let ranked: Vec<StructurePattern> = structures::admissible(model.dof(), &zeros)
@@ -244,7 +255,11 @@ pub fn next_ranked(model: &Model, d: &Design) -> Option<Design> {
         .iter()
         .chain(&ranked[..at])
         .filter(|p| p.label != d.label)
-        .find_map(|p| design_with(&free, p, &zeros).ok())
+        .find_map(|p| {
+            design_with(&free, p, &zeros)
+                .ok()
+                .filter(|d| preload_fits(model, d).is_ok())
+        })
 }
 
 /// Seeded starting points with the signs of `combo` on the inner elements.
@@ -373,6 +388,32 @@ pub fn design_with(
         found.ok_or(last_err)?
     };
     Ok(finish(model, p, &im, table, best))
+}
+
+/// Whether every motor can be held at its preload within its limit: the preload ring
+/// `lambda xi_0` that puts the null vector's smallest share at its preload puts its largest
+/// share at `max|xi_0| / min|xi_0|` times that, which must not exceed `torque_max /
+/// preload` (the model's `1 / preload_fraction`, 20 for 5 %).
+fn preload_fits(model: &Model, d: &Design) -> std::result::Result<(), String> {
+    let v = &d.null_vector;
+    let (k, smallest) = v
+        .iter()
+        .map(|x| x.abs())
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("motors");
+    let largest = v.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    let allowed = 1.0 / model.preload_fraction;
+    if largest > allowed * smallest {
+        return Err(format!(
+            "motor {}'s share of the null vector is {:.4} of the largest: holding it at its preload ({:.0} % of its limit) takes {:.0} x that preload on another motor, above its limit",
+            k + 1,
+            smallest / largest,
+            model.preload_fraction * 100.0,
+            largest / smallest
+        ));
+    }
+    Ok(())
 }
 
 fn finish(
