@@ -196,19 +196,27 @@ pub fn design(model: &Model) -> Result<Design> {
     // A structure the model names is designed as named; one chosen here must also let
     // every motor be held at its preload.
     let chosen = model.structure.is_none();
-    for p in &candidates {
-        match design_with(model, p, &zeros).and_then(|d| {
+    let attempt = |p: &StructurePattern| {
+        design_with(model, p, &zeros).and_then(|d| {
             if chosen {
                 preload_fits(model, &d).map(|()| d)
             } else {
                 Ok(d)
             }
-        }) {
-            Ok(mut d) => {
-                d.passed_over = passed_over;
-                return Ok(d);
+        })
+    };
+    // Candidates in rank order, a batch per core at a time; the first that passes wins.
+    let batch = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for chunk in candidates.chunks(batch) {
+        let results = crate::parallel(chunk.iter().map(|p| move || attempt(p)).collect());
+        for (p, result) in chunk.iter().zip(results) {
+            match result {
+                Ok(mut d) => {
+                    d.passed_over = passed_over;
+                    return Ok(d);
+                }
+                Err(why) => passed_over.push((p.label.clone(), why)),
             }
-            Err(why) => passed_over.push((p.label.clone(), why)),
         }
     }
     let detail: Vec<String> = passed_over
