@@ -472,14 +472,19 @@ fn conditions(v: &crate::verify::Verification) -> String {
     );
     let t = &v.time_step;
     s += &format!(
-        "  time step {:.3e} s, set by {}: the least of controller period / 2 ({:.3e} s), lowest mesh period / 20 ({:.3e} s){}, dividing the controller period; meshes {}
+        "  time step {:.3e} s, set by {}: the least of controller period / {:.0} ({:.3e} s), lowest mesh period / {:.0} ({:.3e} s){}, dividing the controller period; meshes {}
   backlash {:.1}-{:.1} um on every mesh
 ",
         v.dt,
         t.binding(),
+        t.control_period / t.control,
         t.control,
+        1.0 / (v.modes.lowest * t.lowest_mode),
         t.lowest_mode,
-        t.stiffest_mode.map_or(String::new(), |c| format!(", stiffest mesh period / 20 ({c:.3e} s)")),
+        t.stiffest_mode.map_or(String::new(), |c| format!(
+            ", stiffest mesh period / {:.0} ({c:.3e} s)",
+            1.0 / (v.modes.stiffest * c)
+        )),
         match v.mesh_scheme {
             crate::sim::MeshScheme::Explicit => "explicit",
             crate::sim::MeshScheme::Implicit(_) => "linearly implicit",

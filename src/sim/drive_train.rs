@@ -4,8 +4,7 @@
 //! stiffness and natural frequencies.
 
 use crate::sim::drive::{Flank, MeshElement, MeshLoad};
-use crate::sim::world::{World, apply_motor_torques, full_mass_matrix, gear_coordinate};
-use crate::train::GearTrain;
+use crate::sim::world::{World, full_mass_matrix, gear_coordinate};
 use crate::train::mechanism::Mechanism;
 use nalgebra::{DVector, Vector3};
 
@@ -152,22 +151,6 @@ impl DriveTrain {
             .iter()
             .map(|m| (m.stiffness / mech.train.mesh_inertia(m)).sqrt())
             .fold(0.0, f64::max)
-    }
-}
-
-impl World {
-    /// The drive's forces for the next step: the last step's torques cleared, then the
-    /// meshes' `loads` and the motors' `torques` (N m about each rotor's axis).
-    pub fn apply_drive(
-        &mut self,
-        drive: &DriveTrain,
-        train: &GearTrain,
-        loads: &[MeshLoad],
-        torques: &[f64],
-    ) {
-        self.reset_torques();
-        drive.apply(self, loads);
-        apply_motor_torques(self, train, torques);
     }
 }
 

@@ -77,23 +77,17 @@ impl MeshStepper {
         let MeshScheme::Implicit(weights) = self.scheme else {
             return drive.loads(p, v);
         };
-        let a_free = match &self.last {
-            Some((a, f_last)) => {
-                let mut x = DMatrix::from_column_slice(
-                    v.len(),
-                    1,
-                    (world.applied_forces(false) - f_last).as_slice(),
-                );
-                world.solve_mass(&mut x);
-                a + x.column(0)
-            }
-            None => {
-                let mut x =
-                    DMatrix::from_column_slice(v.len(), 1, world.applied_forces(true).as_slice());
-                world.solve_mass(&mut x);
-                x.column(0).into_owned()
-            }
-        };
+        // From rest (no last step), the free acceleration is gravity's and the forces'.
+        let mut change = world.applied_forces(self.last.is_none());
+        if let Some((_, f_last)) = &self.last {
+            change -= f_last;
+        }
+        let mut x = DMatrix::from_column_slice(v.len(), 1, change.as_slice());
+        world.solve_mass(&mut x);
+        let mut a_free = x.column(0).into_owned();
+        if let Some((a_last, _)) = &self.last {
+            a_free += a_last;
+        }
         let v_free = v + a_free * dt;
         drive.implicit_loads(world, p, v, &v_free, dt, weights)
     }

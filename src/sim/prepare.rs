@@ -65,6 +65,15 @@ impl Default for Faults {
 }
 
 impl Faults {
+    /// The mechanism as the plant has it under these faults (every backlash scaled).
+    fn plant_of(&self, mech: &Mechanism) -> Mechanism {
+        let mut out = mech.clone();
+        for m in &mut out.train.meshes {
+            m.backlash *= self.backlash_scale;
+        }
+        out
+    }
+
     /// Whether any fault is injected.
     pub fn any(&self) -> bool {
         *self != Faults::default()
@@ -194,10 +203,7 @@ impl Prepared {
                 .min(modes.lowest / conditions.mode_margin),
             ..conditions.clone()
         };
-        let mut mech = mech.clone();
-        for m in &mut mech.train.meshes {
-            m.backlash *= conditions.faults.backlash_scale;
-        }
+        let mech = conditions.faults.plant_of(mech);
         let step = TimeStep {
             control: conditions.control_period / conditions.steps_per_control,
             lowest_mode: 1.0 / modes.lowest / conditions.steps_per_mode,
@@ -217,10 +223,7 @@ impl Prepared {
     /// Prepare a mechanism with the conditions and time step of `reference` (for
     /// comparisons on equal terms).
     pub fn like(mech: &Mechanism, reference: &Prepared) -> Prepared {
-        let mut mech = mech.clone();
-        for m in &mut mech.train.meshes {
-            m.backlash *= reference.conditions.faults.backlash_scale;
-        }
+        let mech = reference.conditions.faults.plant_of(mech);
         Prepared {
             modes: mesh_modes(&mech),
             mech,
