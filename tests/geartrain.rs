@@ -407,11 +407,15 @@ fn design_output_directory_is_complete_and_deterministic() {
         )
     };
     // design.json is the paper's rotor-only match; the URDF realizes the gear-aware one,
-    // `scale` times it.
+    // each column (line) `line_scales[k]` times it.
     let (rotor_match, gear_match) = (read("design.json"), read("gear_match.json"));
     let designed = a_of(&gear_match);
-    let scale = gear_match["scale"].as_f64().unwrap();
-    assert!((&designed - a_of(&rotor_match) * scale).amax() < 1e-12 * designed.amax());
+    let scales: Vec<f64> = serde_json::from_value(gear_match["line_scales"].clone()).unwrap();
+    let mut rescaled = a_of(&rotor_match);
+    for (k, s) in scales.iter().enumerate() {
+        rescaled.column_mut(k).scale_mut(*s);
+    }
+    assert!((&designed - rescaled).amax() < 1e-12 * designed.amax());
     assert!((&graph - &designed).abs().max() <= 0.005 * designed.amax());
     let summary = std::fs::read_to_string(a.join("summary.txt")).unwrap();
     assert!(
@@ -591,4 +595,65 @@ fn velocity_torques_conserve_the_rigid_models_kinetic_energy() {
         (energy(&q1, &v0) - 0.5 * v0.dot(&(m0 * &v0))).abs() / e0
     };
     assert!(drift > 1e-3, "M_tot varies along the path ({drift})");
+}
+
+/// The usable capacity's zonotope radius against its definition: the least of the support
+/// function `h(u) = u . c + sum_k |u . g_k|` over unit directions u, found by sampling and
+/// then a shrinking random local search; and on a square whose radius is known.
+#[test]
+fn usable_capacity_is_the_inscribed_radius_of_the_reachable_accelerations() {
+    use rand::{RngExt, SeedableRng};
+    use rbr::train::matching::inscribed_radius;
+    // The square [-1, 1]^2 shifted by (0.5, 0): 0.5 from its nearest side; shifted by
+    // (3, 0) the origin lies 2 outside.
+    let square = DMatrix::identity(2, 2);
+    let r = inscribed_radius(&square, &DVector::from_vec(vec![0.5, 0.0]));
+    assert!((r - 0.5).abs() < 1e-12, "{r}");
+    let r = inscribed_radius(&square, &DVector::from_vec(vec![3.0, 0.0]));
+    assert!((r + 2.0).abs() < 1e-12, "{r}");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for n in 2..=5 {
+        let g = DMatrix::from_fn(n, n + 1, |_, _| rng.random_range(-1.0..1.0));
+        let c = DVector::from_fn(n, |_, _| rng.random_range(-0.2..0.2));
+        let r = inscribed_radius(&g, &c);
+        let h = |u: &DVector<f64>| {
+            let u = u / u.norm();
+            u.dot(&c) + g.column_iter().map(|gk| u.dot(&gk).abs()).sum::<f64>()
+        };
+        let mut random = |rng: &mut rand_chacha::ChaCha8Rng| {
+            DVector::from_fn(n, |_, _| rng.random_range(-1.0..1.0f64))
+        };
+        // Each facet is a local minimum of h on the sphere: refine the 30 best of 20 000
+        // random directions.
+        let mut starts: Vec<(f64, DVector<f64>)> = (0..20_000)
+            .map(|_| {
+                let v = random(&mut rng);
+                (h(&v), v)
+            })
+            .collect();
+        starts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut least = f64::INFINITY;
+        for (mut best, mut u) in starts.into_iter().take(30) {
+            let (mut step, mut misses) = (0.1, 0);
+            while step > 1e-9 {
+                let v = &u / u.norm() + random(&mut rng) * step;
+                if h(&v) < best {
+                    (u, best, misses) = (v.clone(), h(&v), 0);
+                } else {
+                    misses += 1;
+                    if misses == 200 {
+                        (step, misses) = (step / 2.0, 0);
+                    }
+                }
+            }
+            least = least.min(best);
+        }
+        // A search can only find a support value at or above the least one, and it finds
+        // the least one here.
+        assert!(
+            r > 0.0 && least >= r - 1e-12,
+            "n {n}: radius {r}, searched {least}"
+        );
+        assert!(least <= r + 1e-6, "n {n}: radius {r}, searched {least}");
+    }
 }

@@ -53,14 +53,18 @@ fn compare(name: &str, run: &Record, reference: &Record) -> Departure {
     );
     let meshes = reference.forces[0].len();
     let (mut force, mut mean_force) = (0.0f64, 0.0f64);
+    let mut worst = (0, 0);
     for m in 0..meshes {
         let peak = (0..samples)
             .map(|s| reference.forces[s][m].abs())
             .fold(0.0, f64::max);
-        let diff = (0..samples)
-            .map(|s| (run.forces[s][m] - reference.forces[s][m]).abs())
-            .fold(0.0, f64::max);
+        let (at, diff) = (0..samples)
+            .map(|s| (s, (run.forces[s][m] - reference.forces[s][m]).abs()))
+            .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
         let mean = |r: &Record| (0..samples).map(|s| r.forces[s][m]).sum::<f64>() / samples as f64;
+        if diff / peak > force {
+            worst = (m, at);
+        }
         force = force.max(diff / peak);
         mean_force = mean_force.max((mean(run) - mean(reference)).abs() / peak);
     }
@@ -73,8 +77,10 @@ fn compare(name: &str, run: &Record, reference: &Record) -> Departure {
             / reference.stats.rms_error,
     };
     eprintln!(
-        "{name}: mesh forces within {:.3} % of their peaks (means {:.3} %); largest joint error {:.4e} vs {:.4e} rad ({:.2} %), RMS {:.2} %\n  contact losses {:?}\n       reference {:?}\n  force reversals {:?}\n        reference {:?}\n  wall {:.2} s vs {:.2} s",
+        "{name}: mesh forces within {:.3} % of their peaks (mesh {} at update {}; means {:.3} %); largest joint error {:.4e} vs {:.4e} rad ({:.2} %), RMS {:.2} %\n  contact losses {:?}\n       reference {:?}\n  force reversals {:?}\n        reference {:?}\n  wall {:.2} s vs {:.2} s",
         d.force * 100.0,
+        worst.0,
+        worst.1,
         d.mean_force * 100.0,
         largest(run),
         largest(reference),

@@ -178,13 +178,14 @@ fn encoder_noise_about_zero_torque_is_not_a_reversal() {
 
 #[test]
 fn the_reversal_plan_says_when_the_motors_cannot_hold_the_arm() {
-    // so101-3dof with structure g^3e-5 named (the ranking now passes it over): one motor's
+    // so101-3dof with structure g^3e-5 named (the ranking now passes it over) and its
+    // rotor-only ratios (the gear-aware match would even out the null vector): one motor's
     // share of the null vector is 0.0024 of the largest, so its preload ring alone
     // overloads the 0.05 N m motors at rest; the paper's design holds its arm.
     let mut m = common::model("so101-3dof");
     m.structure = Some("g^3e-5".into());
+    m.gear_match = false;
     let d = rbr::design::design(&m).unwrap();
-    let (d, _) = rbr::train::matching::matched(&m, &d).unwrap();
     let mech = rbr::train::mechanism::Mechanism::from_design(&m, &d).unwrap();
     let weak = Prepared::new(&mech, &Conditions::default());
     let why = verify::reversal_plan(&weak).shortfall.expect("a shortfall");

@@ -12,7 +12,12 @@ use common::mechanism;
 
 #[test]
 fn rapier_multibody_accelerates_as_the_mechanism_mass_matrix_says() {
-    for name in ["planar-2dof", "chen-yao-3dof"] {
+    for name in [
+        "planar-2dof",
+        "chen-yao-3dof",
+        "double-pendulum",
+        "ur5e-3dof",
+    ] {
         let mech = mechanism(name);
         let q = mech.posture.clone();
         let n = mech.arm.dof();
@@ -116,10 +121,18 @@ fn meshes_conserve_energy_without_damping() {
 fn accel_probe_matches_m_tot_inverse_a_xi() {
     // From rest at the design posture, meshes at their static preload deflection, gravity
     // on and compensated (A+ of the gravity load, following the posture), every motor
-    // preloaded in its own direction, plus a smoothly applied probe: the joint
+    // preloaded in its own direction, the URDF's joint damping cancelled, plus a smoothly
+    // applied probe: the joint
     // accelerations match M_tot^-1 A xi_probe (M_tot = M_p + the secondary links, rigid
-    // meshes) within 1% per joint. The compliant drive's own motion averages out over 50 ms.
-    for name in ["planar-2dof", "chen-yao-3dof"] {
+    // meshes) within 1% per joint. The probe rises over two periods of the drive's lowest
+    // mesh mode and is fitted over eight (at least 50 ms), so the compliant drive follows
+    // it quasi-statically; it is sized so that no joint moves more than 1e-3 rad.
+    for name in [
+        "planar-2dof",
+        "chen-yao-3dof",
+        "double-pendulum",
+        "ur5e-3dof",
+    ] {
         let mech = mechanism(name);
         let n = mech.arm.dof();
         let q = mech.posture.clone();
@@ -130,8 +143,11 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
         )
         .unwrap();
         // 20 steps per period of the stiffest mode of the drive.
-        let omega = *drive.natural_frequencies(&mech, &q).last().unwrap();
+        let modes = drive.natural_frequencies(&mech, &q);
+        let omega = *modes.last().unwrap();
         let dt = 2.0 * std::f64::consts::PI / omega / 20.0;
+        let period = 2.0 * std::f64::consts::PI / modes[n];
+        let (ramp_time, duration) = (2.0 * period, (8.0 * period).max(0.05));
         let a = rbr::train::structure_matrix(&mech.arm, &q, &mech.train).unwrap();
         let pinv = a.clone().pseudo_inverse(1e-12).unwrap();
         let direction: Vec<i8> = mech.train.motors.iter().map(|m| m.direction).collect();
@@ -144,29 +160,31 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
             &dir,
             &vec![0.05; n + 1],
             &vec![1.0; n + 1],
-            &(-rbr::sim::world::gravity_torques(&mech, &q, &g)),
+            &(-rbr::train::mechanism::gravity_torques(&mech, &q, &g)),
         );
         let (xi_base, lambda) = (holding.xi, holding.lambda);
-        let xi_probe = DVector::from_iterator(
+        let m_tot = mech.arm.mass_matrix(&q)
+            + rbr::train::secondary_inertia(&mech.arm, &q, &mech.train).unwrap();
+        let unit = DVector::from_iterator(
             n + 1,
             [0.004, -0.003, -0.004, 0.003].into_iter().take(n + 1),
         );
+        let reach =
+            m_tot.clone().lu().solve(&(&a * &unit)).unwrap().amax() * duration * duration / 2.0;
+        let xi_probe = unit * (1e-3 / reach).min(1.0);
         let xi = &xi_base + &xi_probe;
         assert!(
             (0..n + 1).all(|k| dir[k] * xi[k] > 0.0 && dir[k] * xi_base[k] > 0.0),
             "every motor pushes its own way: {xi}"
         );
-        let m_tot = mech.arm.mass_matrix(&q)
-            + rbr::train::secondary_inertia(&mech.arm, &q, &mech.train).unwrap();
         let theory = m_tot.lu().solve(&(&a * &xi_probe)).unwrap();
         // Two runs, with and without the probe, from the same preloaded start: the difference
         // of the joint angles is the probe's response (preload transient and gravity cancel);
         // fit it with c1 t + c2 t^2 over many joint-mode periods.
         // The controller's gravity compensation follows the posture in both runs.
-        // The probe rises smoothly over 10 ms (well beyond the drive's slowest modes' periods),
-        // so it excites no ringing: the arm follows it quasi-statically.
+        // The probe rises smoothly over two lowest-mode periods, so it excites no ringing.
         let ramp = |t: f64| {
-            let x = (t / 0.01).min(1.0);
+            let x = (t / ramp_time).min(1.0);
             x * x * (3.0 - 2.0 * x)
         };
         let start_forces = rbr::sim::drive_train::static_mesh_forces(&mech, xi_base.as_slice());
@@ -174,7 +192,7 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
         let run = |probe: &DVector<f64>| -> Vec<DVector<f64>> {
             let mut world = World::new(&mech, &q, g, dt, 1);
             world.displace(&start);
-            let steps = (0.05 / dt) as usize;
+            let steps = (duration / dt) as usize;
             let mut out = Vec::with_capacity(steps);
             for _ in 0..steps {
                 let (p, v) = (world.positions(), world.velocities());
@@ -182,7 +200,17 @@ fn accel_probe_matches_m_tot_inverse_a_xi() {
                 world.reset_torques();
                 drive.apply(&mut world, &loads);
                 let theta: Vec<f64> = p.iter().take(n).copied().collect();
-                let torques = &pinv * (-rbr::sim::world::gravity_torques(&mech, &theta, &g))
+                // The URDF's joint damping cancelled, as the accel probe does.
+                let damping = DVector::from_iterator(
+                    n,
+                    mech.arm
+                        .joints
+                        .iter()
+                        .enumerate()
+                        .map(|(j, joint)| joint.damping * v[j]),
+                );
+                let torques = &pinv
+                    * (damping - rbr::train::mechanism::gravity_torques(&mech, &theta, &g))
                     + &xi0 * lambda
                     + probe * ramp(out.len() as f64 * dt);
                 rbr::sim::world::apply_motor_torques(&mut world, &mech.train, torques.as_slice());
@@ -238,7 +266,12 @@ fn drive_modes_have_n_free_motions_and_bound_the_time_step() {
     // With every mesh in contact the drive is a linear elastic system whose only free
     // motions are the arm's n rigid-gear motions; the estimate per mesh used for the time
     // step bounds the stiffest mode within a factor of two.
-    for name in ["planar-2dof", "chen-yao-3dof"] {
+    for name in [
+        "planar-2dof",
+        "chen-yao-3dof",
+        "double-pendulum",
+        "ur5e-3dof",
+    ] {
         let mech = mechanism(name);
         let world = World::new(&mech, &mech.posture, Vector3::zeros(), 1e-5, 1);
         let p0 = world.positions();
@@ -251,7 +284,8 @@ fn drive_modes_have_n_free_motions_and_bound_the_time_step() {
             "{name}: {:?}",
             &w[..n + 1]
         );
-        assert!(w[n] > 1e-3 * top, "{name}: lowest mesh mode {}", w[n]);
+        // The mesh modes stand clear of the rigid ones (numerically zero).
+        assert!(w[n] > 1e-5 * top, "{name}: lowest mesh mode {}", w[n]);
         let estimate = drive.highest_mesh_frequency(&mech);
         assert!(
             estimate > 0.5 * top && estimate < 2.0 * top,

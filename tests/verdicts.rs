@@ -117,6 +117,7 @@ fn fail_safe_fails_when_a_failure_doubles_the_error_of_the_remaining_lines() {
     let bases = [with_error(2e-3), with_error(3e-3)];
     let ok = fail_safe(
         0.3,
+        0.1,
         &[with_error(3e-3), with_error(5e-3)],
         &bases,
         meshes(&names),
@@ -124,6 +125,7 @@ fn fail_safe_fails_when_a_failure_doubles_the_error_of_the_remaining_lines() {
     assert!(ok.holds(), "{}", ok.detail);
     let bad = fail_safe(
         0.3,
+        0.1,
         &[with_error(3e-3), with_error(7e-3)],
         &bases,
         meshes(&names),
@@ -133,6 +135,39 @@ fn fail_safe_fails_when_a_failure_doubles_the_error_of_the_remaining_lines() {
         "{}",
         bad.detail
     );
+    // Why, from when the worst error comes: within the loop's settling time, the failure's
+    // own transient; later, the failed line's gears.
+    let at = |t: f64| RunStats {
+        max_error_time: t,
+        ..with_error(7e-3)
+    };
+    let early = fail_safe(
+        0.3,
+        0.1,
+        &[with_error(3e-3), at(0.35)],
+        &bases,
+        meshes(&names),
+    );
+    assert!(
+        early
+            .detail
+            .starts_with("motor 2's largest error comes 50 ms after it stops, within"),
+        "{}",
+        early.detail
+    );
+    let late = fail_safe(
+        0.3,
+        0.1,
+        &[with_error(3e-3), at(0.5)],
+        &bases,
+        meshes(&names),
+    );
+    assert!(
+        late.detail
+            .contains("past the PD loop's settling time (100 ms)"),
+        "{}",
+        late.detail
+    );
 }
 
 fn probes(error: f64, capacity: f64) -> Probes {
@@ -141,6 +176,12 @@ fn probes(error: f64, capacity: f64) -> Probes {
         g_theory: vec![vec![1.0]],
         capacity_measured: capacity,
         capacity_theory: capacity,
+        holding: rbr::train::matching::Holding {
+            commands: vec![0.1],
+            fraction: 0.1,
+        },
+        usable_measured: 0.9 * capacity,
+        usable_theory: 0.9 * capacity,
         acceleration_error: error,
         timing: vec![],
     }
@@ -166,6 +207,7 @@ fn capacity_fails_when_a_design_the_match_did_not_choose_is_better() {
         design: design.into(),
         measured,
         theory: measured,
+        holding: measured.map(|_| 0.1),
         note: if measured.is_none() {
             "ratio out of range".into()
         } else {
@@ -174,12 +216,13 @@ fn capacity_fails_when_a_design_the_match_did_not_choose_is_better() {
     };
     let alternatives = [
         alt("rotor-only match", Some(900.0)),
-        alt("line 1 ratio x1.3", Some(1400.0)),
+        alt("line 1 ratio x1.3", Some(1260.0)),
         alt("next structure g^3-2", None),
     ];
+    // Usable capacities: 0.9 x 1414 = 1272.6 beats 1260; 0.9 x 1300 = 1170 does not.
     let ok = capacity_verdict(&probes(0.0, 1414.0), &alternatives);
     assert!(
-        ok.holds() && ok.detail.contains("not laid out"),
+        ok.holds() && ok.detail.contains("not measured"),
         "{}",
         ok.detail
     );
@@ -189,6 +232,19 @@ fn capacity_fails_when_a_design_the_match_did_not_choose_is_better() {
         "{}",
         beaten.detail
     );
+    // Within the match's resolution (0.1 %) a better alternative is a tie: 1259.1 against
+    // 1260 holds, 1257.3 does not.
+    assert!(capacity_verdict(&probes(0.0, 1399.0), &alternatives).holds());
+    assert!(capacity_verdict(&probes(0.0, 1397.0), &alternatives).fails());
     let alone = capacity_verdict(&probes(0.0, 1300.0), &alternatives[2..]);
     assert_eq!(alone.state, State::NotApplicable);
+    // The largest capacity is worth nothing when the motors cannot hold the arm.
+    let mut falls = probes(0.0, 2000.0);
+    falls.usable_measured = -0.2;
+    let v = capacity_verdict(&falls, &alternatives);
+    assert!(
+        v.fails() && v.detail.contains("cannot hold"),
+        "{}",
+        v.detail
+    );
 }

@@ -311,16 +311,33 @@ pub fn primary_arm(model: &crate::model::Model) -> String {
     s
 }
 
-/// The gear-aware match: the chosen scale of the first-stage ratios and the capacities.
+/// The gear-aware match: the chosen scale of the first-stage ratios, the capacities and
+/// how the motors hold the arm.
 pub fn gear_match(gm: &crate::train::matching::GearMatch) -> String {
     let mut s = format!(
-        "Gear-aware inertia match: every first-stage ratio x{:.4} (capacity of the laid-out \
-         train {:.1} rad/s^2 per N m, against {:.1} for the paper's rotor-only match)\n",
-        gm.scale, gm.capacity, gm.rotor_match_capacity
+        "Gear-aware inertia match: every first-stage ratio x{:.4}, then each line's alone: \
+         x[{}] on the rotor-only ratios: capacity of the laid-out \
+         train {:.1} rad/s^2 per N m, usable {} (every motor between its preload \
+         and its limit, gravity held; holding the arm at rest takes at most {:.2} of a \
+         limit); the paper's rotor-only match: {:.1} rad/s^2 per N m, usable {}\n",
+        gm.scale,
+        gm.line_scales
+            .iter()
+            .map(|x| format!("{x:.4}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        gm.capacity,
+        crate::train::matching::usable_text(gm.usable),
+        gm.holding.fraction,
+        gm.rotor_match_capacity,
+        crate::train::matching::usable_text(gm.rotor_match_usable)
     );
-    s += "  scale  capacity (rad/s^2 per N m)\n";
-    for (x, c) in &gm.samples {
-        s += &format!("  {x:5.3}  {c:8.1}\n");
+    s += "  scale  capacity (rad/s^2 per N m)  usable (rad/s^2)\n";
+    for (x, c, u) in &gm.samples {
+        s += &format!(
+            "  {x:6.3}  {c:8.1}  {}\n",
+            crate::train::matching::usable_text(*u)
+        );
     }
     s
 }

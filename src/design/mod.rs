@@ -5,6 +5,7 @@
 //! distal link) per unit torque of motor k on its input link (N m, about the input link's
 //! axis); `xi_k` has sign `direction[k]` when the motor pushes its own way.
 
+pub mod allocation;
 mod choice;
 pub mod family;
 pub mod signs;

@@ -61,6 +61,15 @@ pub(super) struct Command {
     pub(super) desired: DVector<f64>,
 }
 
+/// Damping ratio of the PD loop on the joint errors (its natural frequency is the
+/// bandwidth).
+pub const DAMPING_RATIO: f64 = 0.8;
+
+/// 2 % settling time of the PD loop at `bandwidth` (Hz), s: `4 / (zeta w_c)`.
+pub fn settling_time(bandwidth: f64) -> f64 {
+    4.0 / (DAMPING_RATIO * 2.0 * PI * bandwidth)
+}
+
 impl Controller {
     pub(super) fn new(mech: &Mechanism, allocation: Allocation, c: &Conditions) -> Controller {
         let (bandwidth, control_period) = (c.bandwidth, c.control_period);
@@ -109,7 +118,7 @@ impl Controller {
             allocation,
             held_lambda: f64::NEG_INFINITY,
             kp: wc * wc,
-            kd: 2.0 * 0.8 * wc,
+            kd: 2.0 * DAMPING_RATIO * wc,
             unit_force,
             mesh_motor,
             rotor_coord,
@@ -225,7 +234,9 @@ fn rigid_torques(
     );
     let coriolis = train::velocity_torques_at(&mech.arm, qs, v.as_slice(), &mech.train, &m_tot)
         .expect("analysed train");
-    let tau = (m_tot * acc + coriolis - world::gravity_torques(mech, qs, gravity)) * model_scale
+    let tau = (m_tot * acc + coriolis
+        - crate::train::mechanism::gravity_torques(mech, qs, gravity))
+        * model_scale
         + damping;
     let spin = crate::sim::drive_train::gear_spin_rates(mech, qs, rates) * acc;
     let inertia = mech

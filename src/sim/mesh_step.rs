@@ -30,19 +30,20 @@ pub enum MeshScheme {
 }
 
 impl MeshScheme {
-    /// The implicit scheme used by runs: theta 0.65, beta 0.35. A linear mesh oscillator's
+    /// The implicit scheme used by runs: theta 0.62, beta 0.38. A linear mesh oscillator's
     /// amplitude then shrinks per step by `sqrt((1 + beta H) / (1 + theta H))`,
     /// `H = (omega dt)^2`: a resolved mode (H small) gets a numerical damping ratio of
-    /// about `0.15 omega dt` (0.015 for a 160 Hz mode at 100 us), an unresolved one loses at
-    /// most 27 % of its amplitude per step. Measured on the paper's train at dt 100 us, a
-    /// line rattling after its motor failed, against the explicit scheme at 1 us (56 band
-    /// crossings): (0.65, 0.35) gives 58; (0.6, 0.4) 82, its light idlers bouncing between
-    /// flanks; (0.7, 0.3) 48; (0.8, 0.2) 38 and backward Euler (1, 0) 34, their impacts
-    /// ever less elastic and the joint errors 5-8 % off; (0.25, 0.25) goes unstable.
+    /// about `0.12 omega dt` (0.013 for a 167 Hz mode at 100 us), an unresolved one loses at
+    /// most 22 % of its amplitude per step. Chosen by `tests/implicit.rs` on the paper's
+    /// train at dt 100 us against the explicit scheme at 1 us: (0.65, 0.35) damps a
+    /// ~600 Hz force ripple 1.09 % of its mesh's peak off (bound 1 %); (0.6, 0.4) makes a
+    /// rattling line's impacts too elastic (44 band crossings against 59, bound 25 %);
+    /// (0.62, 0.38) gives 0.95 % and 46. (0.8, 0.2) and backward Euler (1, 0) make
+    /// impacts ever less elastic and joint errors 5-8 % off; (0.25, 0.25) goes unstable.
     pub fn implicit() -> MeshScheme {
         MeshScheme::Implicit(ImplicitWeights {
-            theta: 0.65,
-            beta: 0.35,
+            theta: 0.62,
+            beta: 0.38,
         })
     }
 }

@@ -23,7 +23,7 @@ mod tracking;
 mod trajectory;
 pub mod world;
 
-pub use controller::Allocation;
+pub use controller::{Allocation, settling_time};
 pub use mesh_step::{MeshScheme, MeshStepper};
 pub use plant::Plant;
 pub use prepare::{

@@ -88,7 +88,7 @@ impl Default for Conditions {
     /// scheme), 50 ms preload hold.
     fn default() -> Self {
         Conditions {
-            gravity: Vector3::new(0.0, 0.0, -9.81),
+            gravity: crate::train::mechanism::standard_gravity(),
             bandwidth: 5.0,
             control_period: 2e-4,
             mesh_scheme: MeshScheme::implicit(),

@@ -78,7 +78,7 @@ pub fn probe(
         &controller.dir,
         &controller.preload,
         &controller.limit,
-        &(-world::gravity_torques(mech, &q0, &c.gravity)),
+        &(-crate::train::mechanism::gravity_torques(mech, &q0, &c.gravity)),
     );
     let lambda = if c.faults.no_preload {
         0.0
@@ -133,7 +133,7 @@ pub fn probe(
                 .map(|(j, joint)| joint.damping * vel[j]),
         );
         let mut xi = &controller.pinv
-            * (damping - world::gravity_torques(mech, &theta, &c.gravity))
+            * (damping - crate::train::mechanism::gravity_torques(mech, &theta, &c.gravity))
             + &controller.xi0 * lambda;
         xi[motor] += torque * ramp(t);
         let applied: Vec<f64> = (0..xi.len()).map(|k| motors[k].applied(xi[k])).collect();

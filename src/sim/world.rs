@@ -62,14 +62,31 @@ fn fixed_joint(frame1: &Isometry3<f64>) -> GenericJoint {
         .build()
 }
 
+/// Rapier's mass properties of a body: mass (kg), centre of mass and inertia about it
+/// (kg m^2), both in the body frame. The principal axes are found here (nalgebra's
+/// symmetric eigen-decomposition, a right-handed frame) and handed over as such: parry's
+/// own `with_inertia_matrix` returned a wrong principal frame for a gear whose two equal
+/// moments exceed the third (its spin moment came out as the others, 5.8 % off).
 fn mass_properties(m: f64, com: &Vector3<f64>, inertia: &nalgebra::Matrix3<f64>) -> MassProperties {
-    let i = inertia;
-    let mat = Matrix::from_cols(
-        Vector::new(i[(0, 0)], i[(1, 0)], i[(2, 0)]),
-        Vector::new(i[(0, 1)], i[(1, 1)], i[(2, 1)]),
-        Vector::new(i[(0, 2)], i[(1, 2)], i[(2, 2)]),
-    );
-    MassProperties::with_inertia_matrix(vec3(com), m, mat)
+    let eigen = nalgebra::SymmetricEigen::new(*inertia);
+    let mut axes = eigen.eigenvectors;
+    let mut moments = eigen.eigenvalues;
+    if axes.determinant() < 0.0 {
+        axes.swap_columns(1, 2);
+        moments.swap_rows(1, 2);
+    }
+    let frame = nalgebra::UnitQuaternion::from_matrix(&axes);
+    let q = frame.quaternion();
+    MassProperties::with_principal_inertia_frame(
+        vec3(com),
+        m,
+        Vector::new(
+            moments[0].max(0.0),
+            moments[1].max(0.0),
+            moments[2].max(0.0),
+        ),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+    )
 }
 
 impl World {
@@ -448,34 +465,6 @@ pub fn apply_motor_torques(world: &mut World, train: &GearTrain, torques: &[f64]
         world.add_torque(world.gears[motor.rotor], &(u * t));
         world.add_torque(world.links[motor.stator], &(-(u * t)));
     }
-}
-
-/// Generalized gravity torques on the primary joints (N m) for gravity `g` (m/s^2, world),
-/// gears moving with their bearing links: `sum m J_v^T g` over links and gears.
-pub fn gravity_torques(mech: &Mechanism, q: &[f64], g: &Vector3<f64>) -> DVector<f64> {
-    let posed = mech.arm.pose(q);
-    let n = mech.arm.dof();
-    let mut tau = DVector::zeros(n);
-    let mut add = |mass: f64, c: Vector3<f64>, upto: usize| {
-        for j in 0..upto {
-            tau[j] += posed.axes[j].cross(&(c - posed.points[j])).dot(&(g * mass));
-        }
-    };
-    for i in 1..=n {
-        let l = &mech.arm.links[i].inertial;
-        add(
-            l.mass,
-            (posed.link_poses[i] * nalgebra::Point3::from(l.com)).coords,
-            i,
-        );
-    }
-    for gear in &mech.train.gears {
-        let c = (posed.link_poses[gear.bearing] * gear.origin.isometry())
-            .translation
-            .vector;
-        add(gear.mass, c, gear.bearing);
-    }
-    tau
 }
 
 impl World {

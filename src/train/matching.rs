@@ -1,15 +1,18 @@
 //! Gear-aware inertia match, the stage between the gear train and the mechanism.
 //!
-//! The paper's match (Eq. 6, `M_p = A W A^T`) counts only the input links (rotors). The
-//! laid-out train adds its own gears (motor idlers, compound stages, transfer gears and
-//! idlers on the links), whose inertia moves the optimum. This stage scales every
-//! first-stage ratio a_kk by one factor s (`A -> s A`: the inner matrix, the null vector
-//! and every sign are kept), lays the train out again for each s, and keeps the s that
-//! maximizes the acceleration capacity `sigma_min(M_tot^-1 A)` of the laid-out train,
-//! `M_tot` including every gear. With massless gears the optimum is s = 1, the paper's
+//! The paper's match (Eq. 6, `M_p = A W A^T`) counts only the input links (rotors), and an
+//! arm without weight. The laid-out train adds its own gears (motor idlers, compound
+//! stages, transfer gears and idlers on the links), whose inertia moves the optimum, and
+//! holding the arm against gravity takes part of every motor's torque. This stage scales
+//! every first-stage ratio a_kk by one factor s (`A -> s A`: the inner matrix, the null
+//! vector and every sign are kept), lays the train out again for each s, and keeps the s
+//! that maximizes the usable capacity of the laid-out train: its acceleration capacity
+//! `sigma_min(M_tot^-1 A)` (`M_tot` including every gear) times the torque every motor
+//! has left after holding the arm at rest at the design posture, preload included
+//! ([`holding`]). With massless gears and no gravity the optimum is s = 1, the paper's
 //! match (DESIGN.md §3's Loewner-order result).
 
-use crate::design::{self, Design};
+use crate::design::{self, Design, allocation};
 use crate::error::Result;
 use crate::model::Model;
 use crate::train;
@@ -17,22 +20,40 @@ use crate::train::mechanism::Mechanism;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-/// Smallest and largest scale searched.
-const SCALE_RANGE: (f64, f64) = (0.5, 4.0);
+/// Smallest and largest scale searched: down to half the rotor-only ratios, and up to 16
+/// times them for arms whose weight the rotor-only ratios cannot hold.
+const SCALE_RANGE: (f64, f64) = (0.5, 16.0);
 /// Ratio between neighbouring scales of the coarse search.
 const GRID_STEP: f64 = 1.1;
-/// Relative width at which the golden-section refinement stops.
-const TOLERANCE: f64 = 1e-4;
+/// Width (in ln of the scale) at which the golden-section refinement stops; also the
+/// relative gain below which a line's ratio is not moved: designs whose usable
+/// capacities differ by less are ties to the match.
+pub const TOLERANCE: f64 = 1e-3;
+/// Each line's ratio alone, relative to the common scale's: the range searched (down to
+/// half, up to twice) and the grid points over it (geometric).
+const LINE_RANGE: (f64, f64) = (0.5, 2.0);
+const LINE_GRID: usize = 9;
+/// Most sweeps over the lines.
+const LINE_SWEEPS: usize = 6;
 
 /// What the gear-aware match found.
 #[derive(Clone, Debug, Serialize)]
 pub struct GearMatch {
-    /// Chosen factor s on every first-stage ratio (1 = the paper's rotor-only match).
+    /// Chosen common factor s on every first-stage ratio (1 = the paper's rotor-only match).
     pub scale: f64,
+    /// Each line's factor on its rotor-only first-stage ratio a_kk (column k of A):
+    /// `scale`, then that line's own refinement.
+    pub line_scales: Vec<f64>,
     /// Capacity of the laid-out train at `scale`, rad/s^2 per N m.
     pub capacity: f64,
+    /// Usable capacity of the laid-out train at `scale` ([`usable_capacity`]), rad/s^2.
+    pub usable: f64,
+    /// The motors holding the arm at rest at `scale`.
+    pub holding: Holding,
     /// Capacity of the laid-out train of the rotor-only match (s = 1), rad/s^2 per N m.
     pub rotor_match_capacity: f64,
+    /// Its usable capacity, rad/s^2 (negative: its motors cannot hold the arm).
+    pub rotor_match_usable: f64,
     /// The scaled structure matrix `s A` (rows joints), N m on the joint per N m of motor.
     pub structure_matrix: Vec<Vec<f64>>,
     /// The structure matrix of the laid-out train at `scale`, from its gear graph (the
@@ -41,8 +62,137 @@ pub struct GearMatch {
     /// `M_tot` of the laid-out train at `scale` and the design posture: M_p plus every
     /// secondary link, kg m^2 (rows joints).
     pub total_inertia: Vec<Vec<f64>>,
-    /// Coarse search: (s, capacity) for every scale whose train could be laid out.
-    pub samples: Vec<(f64, f64)>,
+    /// Coarse search of the common scale: (s, capacity in rad/s^2 per N m, usable
+    /// capacity in rad/s^2) for every scale whose train could be laid out.
+    pub samples: Vec<(f64, f64, f64)>,
+}
+
+/// The motors holding a laid-out arm at rest at its design posture against
+/// [`standard_gravity`](crate::train::mechanism::standard_gravity), by the design's
+/// allocation ([`allocation::distribute`]: every motor at or above its preload).
+#[derive(Clone, Debug, Serialize)]
+pub struct Holding {
+    /// Each motor's command, N m in its own direction.
+    pub commands: Vec<f64>,
+    /// Largest command over its motor's limit (above 1: the motors cannot hold the arm).
+    pub fraction: f64,
+}
+
+/// How the motors of a laid-out train hold its arm at rest at the design posture.
+pub fn holding(mech: &Mechanism) -> Holding {
+    let q = &mech.posture;
+    let a = train::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
+    let motors = &mech.train.motors;
+    let direction: Vec<i8> = motors.iter().map(|m| m.direction).collect();
+    let dir: Vec<f64> = direction.iter().map(|&d| f64::from(d)).collect();
+    let limit: Vec<f64> = motors.iter().map(|m| m.torque_max).collect();
+    let preload: Vec<f64> = motors.iter().map(|m| m.preload).collect();
+    let gravity = crate::train::mechanism::gravity_torques(
+        mech,
+        q,
+        &crate::train::mechanism::standard_gravity(),
+    );
+    let pinv = a.clone().pseudo_inverse(1e-12).expect("full row rank");
+    let xi0 = design::null_vector(&a, &direction);
+    let d = allocation::distribute(&pinv, &xi0, &dir, &preload, &limit, &(-gravity));
+    let commands: Vec<f64> = (0..limit.len()).map(|k| dir[k] * d.xi[k]).collect();
+    Holding {
+        fraction: (0..limit.len())
+            .map(|k| commands[k] / limit[k])
+            .fold(f64::NEG_INFINITY, f64::max),
+        commands,
+    }
+}
+
+/// Usable capacity of a laid-out train at its design posture, rad/s^2: [`usable`] of its
+/// own `M_tot^-1 A`.
+pub fn usable_capacity(mech: &Mechanism) -> f64 {
+    usable(mech, &capacity_map(mech))
+}
+
+/// Usable capacity for the acceleration map `g` (rad/s^2 per N m, rows joints, columns
+/// motors: `M_tot^-1 A`, from theory or measured), rad/s^2: the largest joint
+/// acceleration the drive reaches in every direction from rest at the design posture,
+/// gravity held, with every motor between its preload and its limit in its own direction
+/// (as a backlash-free drive must run). The reachable accelerations form the zonotope
+/// `M_tot^-1 gravity + g xi`, `xi` in that box; this is the distance from zero to its
+/// boundary, negative where zero lies outside it (the motors cannot hold the arm). It is
+/// the paper's capacity `sigma_min(g)` (the image of the unit ball of motor torques)
+/// with the motors' real bounds.
+pub fn usable(mech: &Mechanism, g: &DMatrix<f64>) -> f64 {
+    let q = &mech.posture;
+    let m_tot = train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
+    let gravity = crate::train::mechanism::gravity_torques(
+        mech,
+        q,
+        &crate::train::mechanism::standard_gravity(),
+    );
+    let mut centre = m_tot
+        .lu()
+        .solve(&gravity)
+        .expect("M_tot is positive definite");
+    let mut generators = DMatrix::zeros(g.nrows(), g.ncols());
+    for (k, m) in mech.train.motors.iter().enumerate() {
+        let d = f64::from(m.direction);
+        centre += g.column(k) * (d * (m.torque_max + m.preload) / 2.0);
+        generators.set_column(k, &(g.column(k) * ((m.torque_max - m.preload) / 2.0)));
+    }
+    inscribed_radius(&generators, &centre)
+}
+
+/// Signed distance from the origin to the boundary of the zonotope
+/// `{centre + generators t : |t_k| <= 1}` in R^n (positive inside). Its facets are normal
+/// to the spans of n-1 generators, so the distance is the least over those normals u of
+/// `sum_k |u . g_k| - |u . centre|`.
+pub fn inscribed_radius(generators: &DMatrix<f64>, centre: &DVector<f64>) -> f64 {
+    let (n, m) = generators.shape();
+    let mut normals = Vec::new();
+    if n == 1 {
+        normals.push(DVector::from_element(1, 1.0));
+    } else {
+        // Every subset of n-1 generators, as the two (of n+1) or more left out; the
+        // normal is the generalized cross product (cofactors) of the subset.
+        for subset in subsets(m, n - 1) {
+            let s = generators.select_columns(&subset);
+            let u = DVector::from_iterator(
+                n,
+                (0..n).map(|i| {
+                    let minor = s.clone().remove_row(i).determinant();
+                    if i % 2 == 0 { minor } else { -minor }
+                }),
+            );
+            let norm = u.norm();
+            if norm > 1e-12 * generators.norm().powi(n as i32 - 1) {
+                normals.push(u / norm);
+            }
+        }
+    }
+    normals
+        .iter()
+        .map(|u| {
+            let spread: f64 = generators.column_iter().map(|g| u.dot(&g).abs()).sum();
+            spread - u.dot(centre).abs()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Every subset of `size` elements of 0..m, in lexicographic order.
+fn subsets(m: usize, size: usize) -> Vec<Vec<usize>> {
+    let mut out = Vec::new();
+    let mut current = Vec::with_capacity(size);
+    fn extend(from: usize, m: usize, size: usize, c: &mut Vec<usize>, out: &mut Vec<Vec<usize>>) {
+        if c.len() == size {
+            out.push(c.clone());
+            return;
+        }
+        for i in from..m {
+            c.push(i);
+            extend(i + 1, m, size, c, out);
+            c.pop();
+        }
+    }
+    extend(0, m, size, &mut current, &mut out);
+    out
 }
 
 /// `G = M_tot^-1 A` of a laid-out train at its design posture (rad/s^2 per N m), with A
@@ -84,68 +234,164 @@ pub fn rescaled_design(d: &Design, scales: &[f64]) -> Design {
     s
 }
 
-/// Capacity of the design scaled by `s`, if its train can be laid out.
-fn scaled_capacity(model: &Model, d: &Design, s: f64) -> Option<f64> {
-    Mechanism::from_design(model, &scaled_design(d, s))
-        .ok()
-        .map(|m| capacity(&m))
+/// A usable capacity as text: rad/s^2, or what a negative value means.
+pub fn usable_text(u: f64) -> String {
+    if u > 0.0 {
+        format!("{u:.1} rad/s^2")
+    } else {
+        format!(
+            "none (the motors cannot hold the arm: {:.1} rad/s^2 short)",
+            -u
+        )
+    }
 }
 
-/// Find the scale of the first-stage ratios that maximizes the laid-out train's capacity:
-/// a geometric grid over [`SCALE_RANGE`], then golden-section search between the best
-/// grid point's neighbours. Returns the scaled design and what was found. An error only
-/// if the rotor-only match itself cannot be laid out.
-pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
-    let rotor_match_capacity = capacity(&Mechanism::from_design(model, d)?);
-    let mut grid = vec![SCALE_RANGE.0];
-    while grid.last().expect("non-empty") * GRID_STEP <= SCALE_RANGE.1 {
-        grid.push(grid.last().expect("non-empty") * GRID_STEP);
-    }
-    let samples: Vec<(f64, f64)> = grid
-        .iter()
-        .filter_map(|&s| scaled_capacity(model, d, s).map(|c| (s, c)))
-        .collect();
-    let (mut best, mut best_capacity) = (1.0, rotor_match_capacity);
-    if let Some(&(s, c)) = samples.iter().max_by(|x, y| x.1.total_cmp(&y.1)) {
-        if c > best_capacity {
-            (best, best_capacity) = (s, c);
-        }
-    }
-    // Golden-section search on ln s between the grid neighbours of the best point; a scale
-    // whose train cannot be laid out counts as zero capacity.
-    let f = |ln_s: f64| scaled_capacity(model, d, ln_s.exp()).unwrap_or(0.0);
+/// Capacity and usable capacity of the design with line k's first-stage ratio scaled by
+/// `scales[k]`, if its train can be laid out.
+fn rescaled_capacity(model: &Model, d: &Design, scales: &[f64]) -> Option<(f64, f64)> {
+    Mechanism::from_design(model, &rescaled_design(d, scales))
+        .ok()
+        .map(|m| (capacity(&m), usable_capacity(&m)))
+}
+
+/// The best of `f` (None: not laid out, ranks last) over `grid` (ln of a scale, ascending;
+/// points evaluated in parallel), refined by golden-section search between the best
+/// point's neighbours (within `bounds`) to [`TOLERANCE`]. Returns (ln x, f) and the grid's
+/// values.
+fn maximize(
+    f: &(dyn Fn(f64) -> Option<(f64, f64)> + Sync),
+    grid: &[f64],
+    bounds: (f64, f64),
+) -> ((f64, f64), Vec<Option<(f64, f64)>>) {
+    let values = crate::parallel(grid.iter().map(|&x| move || f(x)).collect());
+    let merit = |v: &Option<(f64, f64)>| v.map_or(f64::NEG_INFINITY, |(_, u)| u);
+    let i = (0..grid.len())
+        .max_by(|&a, &b| merit(&values[a]).total_cmp(&merit(&values[b])))
+        .expect("a grid");
+    let mut best = (grid[i], merit(&values[i]));
+    let g = |x: f64| merit(&f(x));
+    let step = if grid.len() > 1 {
+        grid[1] - grid[0]
+    } else {
+        0.0
+    };
     let (mut lo, mut hi) = (
-        (best / GRID_STEP).max(SCALE_RANGE.0).ln(),
-        (best * GRID_STEP).min(SCALE_RANGE.1).ln(),
+        (grid[i] - step).max(bounds.0),
+        (grid[i] + step).min(bounds.1),
     );
     let phi = (5f64.sqrt() - 1.0) / 2.0;
     let (mut x1, mut x2) = (hi - phi * (hi - lo), lo + phi * (hi - lo));
-    let (mut f1, mut f2) = (f(x1), f(x2));
+    let (mut f1, mut f2) = (g(x1), g(x2));
     while hi - lo > TOLERANCE {
         if f1 >= f2 {
             (hi, x2, f2) = (x2, x1, f1);
             x1 = hi - phi * (hi - lo);
-            f1 = f(x1);
+            f1 = g(x1);
         } else {
             (lo, x1, f1) = (x1, x2, f2);
             x2 = lo + phi * (hi - lo);
-            f2 = f(x2);
+            f2 = g(x2);
         }
     }
-    for (x, c) in [(x1, f1), (x2, f2)] {
-        if c > best_capacity {
-            (best, best_capacity) = (x.exp(), c);
+    for (x, u) in [(x1, f1), (x2, f2)] {
+        if u > best.1 {
+            best = (x, u);
         }
     }
-    let scaled = scaled_design(d, best);
+    (best, values)
+}
+
+/// Find the first-stage ratios that maximize the laid-out train's usable capacity: one
+/// common scale s over a geometric grid on [`SCALE_RANGE`] refined by golden-section
+/// search, then each line's ratio alone over [`LINE_RANGE`] the same way, sweeping the
+/// lines until none gains (at most [`LINE_SWEEPS`] times). Every point is a train laid
+/// out anew. Returns the scaled design and what was found. An error only if the
+/// rotor-only match itself cannot be laid out.
+pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
+    let rotor = Mechanism::from_design(model, d)?;
+    let (rotor_match_capacity, rotor_match_usable) = (capacity(&rotor), usable_capacity(&rotor));
+    let lines = d.outer.len();
+    let bounds = (SCALE_RANGE.0.ln(), SCALE_RANGE.1.ln());
+    let mut grid = vec![bounds.0];
+    while grid.last().expect("non-empty") + GRID_STEP.ln() <= bounds.1 + 1e-12 {
+        grid.push(grid.last().expect("non-empty") + GRID_STEP.ln());
+    }
+    let common = |ln_s: f64| rescaled_capacity(model, d, &vec![ln_s.exp(); lines]);
+    let ((ln_s, mut best), values) = maximize(&common, &grid, bounds);
+    let samples: Vec<(f64, f64, f64)> = grid
+        .iter()
+        .zip(&values)
+        .filter_map(|(x, v)| v.map(|(c, u)| (x.exp(), c, u)))
+        .collect();
+    let mut scales = vec![1.0; lines];
+    if best > rotor_match_usable {
+        scales.fill(ln_s.exp());
+    } else {
+        best = rotor_match_usable;
+    }
+    let scale = scales[0];
+    let line_grid: Vec<f64> = (0..LINE_GRID)
+        .map(|i| {
+            LINE_RANGE.0.ln()
+                + (LINE_RANGE.1 / LINE_RANGE.0).ln() * i as f64 / (LINE_GRID - 1) as f64
+        })
+        .collect();
+    // Each sweep finds every line's best move from the same ratios, the lines in
+    // parallel; then takes all the gaining moves together if that gains most, else the
+    // best one alone.
+    for _ in 0..LINE_SWEEPS {
+        let base = &scales;
+        let moves: Vec<(f64, f64)> = crate::parallel(
+            (0..lines)
+                .map(|k| {
+                    let line_grid = &line_grid;
+                    move || {
+                        let line = |ln_f: f64| {
+                            let mut s = base.clone();
+                            s[k] *= ln_f.exp();
+                            rescaled_capacity(model, d, &s)
+                        };
+                        maximize(&line, line_grid, (line_grid[0], line_grid[LINE_GRID - 1])).0
+                    }
+                })
+                .collect(),
+        );
+        // A line moves only for a gain above the search's resolution.
+        let gaining: Vec<usize> = (0..lines)
+            .filter(|&k| moves[k].1 > best * (1.0 + TOLERANCE))
+            .collect();
+        let Some(&top) = gaining
+            .iter()
+            .max_by(|&&a, &&b| moves[a].1.total_cmp(&moves[b].1))
+        else {
+            break;
+        };
+        let mut together = scales.clone();
+        for &k in &gaining {
+            together[k] *= moves[k].0.exp();
+        }
+        let combined = rescaled_capacity(model, d, &together).map_or(f64::NEG_INFINITY, |(_, u)| u);
+        if gaining.len() > 1 && combined > moves[top].1 {
+            scales = together;
+            best = combined;
+        } else {
+            scales[top] *= moves[top].0.exp();
+            best = moves[top].1;
+        }
+    }
+    let scaled = rescaled_design(d, &scales);
     let mech = Mechanism::from_design(model, &scaled)?;
     let q = &mech.posture;
     let a = train::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
     let m_tot = train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
     let gm = GearMatch {
-        scale: best,
-        capacity: best_capacity,
+        scale,
+        line_scales: scales,
+        capacity: capacity(&mech),
+        usable: usable_capacity(&mech),
+        holding: holding(&mech),
         rotor_match_capacity,
+        rotor_match_usable,
         structure_matrix: scaled.structure_matrix.clone(),
         train_structure_matrix: design::rows(&a),
         total_inertia: design::rows(&m_tot),

@@ -41,8 +41,13 @@ impl Train {
     }
     /// Relative error against `target`.
     pub fn error(&self, target: f64) -> f64 {
-        (self.ratio() - target).abs() / target
+        error(&self.stages, target)
     }
+}
+
+/// Relative error of the stages' ratio against `target`.
+fn error(stages: &[Stage], target: f64) -> f64 {
+    (stages.iter().map(Stage::ratio).product::<f64>() - target).abs() / target
 }
 
 fn gcd(a: u32, b: u32) -> u32 {
@@ -60,12 +65,12 @@ pub struct Unreachable {
 
 /// Preference among trains that meet the tolerance: fewer stages, then hunting teeth on
 /// every stage, then smaller error, then fewer teeth in all.
-fn preference(t: &Train, target: f64) -> (usize, bool, f64, u32) {
-    let teeth: u32 = t.stages.iter().map(|s| s.driver + s.driven).sum();
+fn preference(stages: &[Stage], target: f64) -> (usize, bool, f64, u32) {
+    let teeth: u32 = stages.iter().map(|s| s.driver + s.driven).sum();
     (
-        t.stages.len(),
-        !t.stages.iter().all(Stage::hunting),
-        t.error(target),
+        stages.len(),
+        !stages.iter().all(Stage::hunting),
+        error(stages, target),
         teeth,
     )
 }
@@ -83,9 +88,8 @@ pub fn single_stages(target: f64, limits: &ToothLimits, keep: usize) -> Vec<Stag
         .filter(|s| (s.ratio() - target).abs() / target <= limits.tolerance)
         .collect();
     v.sort_by(|a, b| {
-        let (ta, tb) = (Train { stages: vec![*a] }, Train { stages: vec![*b] });
-        preference(&ta, target)
-            .partial_cmp(&preference(&tb, target))
+        preference(&[*a], target)
+            .partial_cmp(&preference(&[*b], target))
             .expect("finite")
     });
     v.dedup();
@@ -122,30 +126,26 @@ fn search(
 ) -> Option<Train> {
     let (lo, hi) = (f64::from(limits.min), f64::from(limits.max));
     let mut found: Option<Train> = None;
-    let mut consider = |t: Train, found: &mut Option<Train>| {
-        if closest
-            .as_ref()
-            .is_none_or(|c| t.error(target) < c.error(target))
-        {
-            *closest = Some(t.clone());
+    // A candidate is copied only when kept.
+    let mut closest_error = closest.as_ref().map_or(f64::INFINITY, |c| c.error(target));
+    let mut consider = |t: &[Stage], found: &mut Option<Train>| {
+        let e = error(t, target);
+        if e < closest_error {
+            closest_error = e;
+            *closest = Some(Train { stages: t.to_vec() });
         }
-        if t.error(target) <= limits.tolerance
+        if e <= limits.tolerance
             && found
                 .as_ref()
-                .is_none_or(|f| preference(&t, target) < preference(f, target))
+                .is_none_or(|f| preference(t, target) < preference(&f.stages, target))
         {
-            *found = Some(t);
+            *found = Some(Train { stages: t.to_vec() });
         }
     };
     if stages == 1 {
         for driver in limits.min..=limits.max {
             let driven = (f64::from(driver) * target).round().clamp(lo, hi) as u32;
-            consider(
-                Train {
-                    stages: vec![Stage { driver, driven }],
-                },
-                &mut found,
-            );
+            consider(&[Stage { driver, driven }], &mut found);
         }
         return found;
     }
@@ -158,7 +158,7 @@ fn search(
         share: f64,
         limits: &ToothLimits,
         prefix: &mut Vec<Stage>,
-        consider: &mut dyn FnMut(Train),
+        consider: &mut dyn FnMut(&[Stage]),
     ) {
         let (lo, hi) = (f64::from(limits.min), f64::from(limits.max));
         let so_far: f64 = prefix.iter().map(Stage::ratio).product();
@@ -166,9 +166,9 @@ fn search(
         if left == 1 {
             for driver in limits.min..=limits.max {
                 let driven = (f64::from(driver) * rest).round().clamp(lo, hi) as u32;
-                let mut stages = prefix.clone();
-                stages.push(Stage { driver, driven });
-                consider(Train { stages });
+                prefix.push(Stage { driver, driven });
+                consider(prefix);
+                prefix.pop();
             }
             return;
         }
@@ -194,7 +194,7 @@ fn search(
             }
         }
     }
-    let mut sink = |t: Train| consider(t, &mut found);
+    let mut sink = |t: &[Stage]| consider(t, &mut found);
     recurse(target, stages, share, limits, &mut prefix, &mut sink);
     found
 }

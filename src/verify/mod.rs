@@ -58,11 +58,14 @@ pub enum Scenario {
 pub struct Alternative {
     /// What it is: `rotor-only match`, `line 2 ratio x1.3`, `next structure <label>`.
     pub design: String,
-    /// Measured capacity (smallest singular value of the measured G), rad/s^2 per N m;
-    /// None if its train could not be laid out or its probe stopped (`note` says why).
+    /// Measured usable capacity ([`usable`](crate::train::matching::usable) of the
+    /// measured G), rad/s^2; None if its train could not be laid out or its probe
+    /// stopped (`note` says why).
     pub measured: Option<f64>,
-    /// Theoretical capacity of its laid-out train, rad/s^2 per N m.
+    /// Theoretical usable capacity of its laid-out train, rad/s^2.
     pub theory: Option<f64>,
+    /// Largest motor command holding its arm at rest, over the motor's limit.
+    pub holding: Option<f64>,
     /// Why it was not measured, if it was not.
     pub note: String,
 }
@@ -330,8 +333,9 @@ fn alternatives(
             Ok(m) => match accel(&Prepared::like(&m, p), None) {
                 Ok(probes) => Alternative {
                     design: name,
-                    measured: Some(probes.capacity_measured),
-                    theory: Some(probes.capacity_theory),
+                    measured: Some(probes.usable_measured),
+                    theory: Some(probes.usable_theory),
+                    holding: Some(probes.holding.fraction),
                     note: String::new(),
                 },
                 // An alternative whose probe diverges is not measured (an interruption
@@ -340,6 +344,7 @@ fn alternatives(
                     design: name,
                     measured: None,
                     theory: None,
+                    holding: None,
                     note: format!("its accel probe stopped: {d}"),
                 },
                 Err(d) => return Err(d.into()),
@@ -348,6 +353,7 @@ fn alternatives(
                 design: name,
                 measured: None,
                 theory: None,
+                holding: None,
                 note: why,
             },
         });

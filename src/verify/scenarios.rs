@@ -7,7 +7,7 @@ use crate::design::rows;
 use crate::logs::LogBook;
 use crate::parallel;
 use crate::sim::{
-    self, Allocation, Divergence, Prepared, RigidPreview, RunStats, Sinusoid, Tracker, world,
+    self, Allocation, Divergence, Prepared, RigidPreview, RunStats, Sinusoid, Tracker,
 };
 use crate::train::mechanism::Mechanism;
 use nalgebra::{DMatrix, DVector};
@@ -57,7 +57,7 @@ pub fn reversal_plan(p: &Prepared) -> ReversalPlan {
     let frequency: Vec<f64> = (0..n).map(|j| f0 * (1.0 + 0.2 * j as f64)).collect();
     let duration = REVERSAL_RAMP + REVERSAL_PERIODS / f0;
     let q = &mech.posture;
-    let gravity = world::gravity_torques(mech, q, &p.conditions.gravity);
+    let gravity = crate::train::mechanism::gravity_torques(mech, q, &p.conditions.gravity);
     let m_tot = crate::train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
     // Room to the nearer URDF limit (no limit where lower >= upper, as URDFs write
     // continuous joints).
@@ -417,6 +417,13 @@ pub struct Probes {
     pub capacity_measured: f64,
     /// Same of the theoretical G.
     pub capacity_theory: f64,
+    /// How the motors hold the arm at rest at the design posture (the probes' start).
+    pub holding: crate::train::matching::Holding,
+    /// Usable capacity ([`usable`](crate::train::matching::usable)) of the measured G,
+    /// rad/s^2 (negative: the motors cannot hold the arm).
+    pub usable_measured: f64,
+    /// Same of the theoretical capacity.
+    pub usable_theory: f64,
     /// Largest per-probe `|measured - theory|_inf / |theory|_inf`.
     pub acceleration_error: f64,
     /// Per probe (motor): time step, steps, simulated and wall time.
@@ -434,9 +441,14 @@ fn probes_from(mech: &Mechanism, probes: &[sim::Probe]) -> Probes {
         let th = theory.column(k);
         error = error.max((g.column(k) - th).amax() / th.amax());
     }
+    let holding = crate::train::matching::holding(mech);
+    let (measured, theory_capacity) = (g.singular_values().min(), theory.singular_values().min());
     Probes {
-        capacity_measured: g.singular_values().min(),
-        capacity_theory: theory.singular_values().min(),
+        usable_measured: crate::train::matching::usable(mech, &g),
+        usable_theory: crate::train::matching::usable(mech, &theory),
+        holding,
+        capacity_measured: measured,
+        capacity_theory: theory_capacity,
         g_measured: rows(&g),
         g_theory: rows(&theory),
         acceleration_error: error,

@@ -235,7 +235,8 @@ fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Ver
         ratio.not_applicable(untested)
     });
     if let (Some(failures), Some(bases)) = (&t.failures, &t.failure_baselines) {
-        out.push(fail_safe(t.failure_time, failures, bases, meshes));
+        let settle = crate::sim::settling_time(v.bandwidth);
+        out.push(fail_safe(t.failure_time, settle, failures, bases, meshes));
     }
     out
 }
@@ -391,6 +392,7 @@ fn preload_forces(mech: &crate::train::mechanism::Mechanism) -> Vec<f64> {
 /// (s) to the end.
 pub fn fail_safe(
     failure_time: f64,
+    settle: f64,
     failures: &[RunStats],
     bases: &[RunStats],
     meshes: MeshNames,
@@ -430,6 +432,29 @@ pub fn fail_safe(
         ),
     );
     v.meshes = in_backlash;
+    if v.fails() && !any_stopped {
+        // Why: the worst error inside the loop's settling time is the failure's own
+        // transient; later, it is what the failed line adds to the conventional drive.
+        let f = &failures[worst];
+        let after = f.max_error_time - failure_time;
+        let why = if after <= settle {
+            format!(
+                "motor {}'s largest error comes {:.0} ms after it stops, within the PD loop's settling time ({:.0} ms): the transient of its torque and the preload vanishing at once",
+                worst + 1,
+                after * 1e3,
+                settle * 1e3
+            )
+        } else {
+            format!(
+                "motor {}'s largest error comes {:.0} ms after it stops, past the PD loop's settling time ({:.0} ms): what the failed line's gears add, dragged by the joints through their backlash (in backlash: {})",
+                worst + 1,
+                after * 1e3,
+                settle * 1e3,
+                meshes.backlash(f).0
+            )
+        };
+        v.detail = format!("{why}; {}", v.detail);
+    }
     v
 }
 
@@ -478,8 +503,17 @@ pub fn acceleration(a: &Probes) -> Verdict {
     )
 }
 
-/// The design's measured capacity against the best of the designs the match did not
-/// choose, each measured the same way: at least as high (bound 1).
+/// The capacity verdict's bound: a design the match did not choose may beat the verified
+/// one by no more than the match's own resolution ([`TOLERANCE`], 0.1 %), within which
+/// the match counts designs as ties.
+///
+/// [`TOLERANCE`]: crate::train::matching::TOLERANCE
+pub const CAPACITY_BOUND: f64 = 1.0 - crate::train::matching::TOLERANCE;
+
+/// The design's measured usable capacity (the acceleration reached in every direction,
+/// every motor between its preload and its limit, gravity held) against the best of the
+/// designs the match did not choose, each measured the same way: at least
+/// [`CAPACITY_BOUND`] of it.
 pub fn capacity(a: &Probes, alternatives: &[Alternative]) -> Verdict {
     let measured: Vec<(&str, f64)> = alternatives
         .iter()
@@ -490,29 +524,40 @@ pub fn capacity(a: &Probes, alternatives: &[Alternative]) -> Verdict {
         .copied()
         .max_by(|x, y| x.1.total_cmp(&y.1))
         .unwrap_or(("-", f64::NAN));
-    let ratio = a.capacity_measured / best;
+    let ratio = if a.usable_measured > 0.0 {
+        a.usable_measured / best
+    } else {
+        0.0
+    };
     let list = alternatives
         .iter()
-        .map(|x| match (x.measured, x.theory) {
-            (Some(m), Some(t)) => format!("{}: {m:.1} (theory {t:.1})", x.design),
-            _ => format!("{}: not laid out ({})", x.design, x.note),
+        .map(|x| match (x.measured, x.theory, x.holding) {
+            (Some(m), Some(t), Some(h)) => format!(
+                "{}: {} (theory {t:.1}; holding {h:.2} of a limit)",
+                x.design,
+                crate::train::matching::usable_text(m)
+            ),
+            _ => format!("{}: not measured ({})", x.design, x.note),
         })
         .collect::<Vec<_>>()
         .join("; ");
     let verdict = Verdict::new(
         &CAPACITY,
-        ratio >= 1.0,
+        ratio >= CAPACITY_BOUND,
         ratio,
-        1.0,
+        CAPACITY_BOUND,
         format!(
-            "measured capacity of the design / best of {} designs the match did not choose ({best_name}): {:.1} / {best:.1} rad/s^2 per N m (theory {:.1}); {list}",
+            "measured usable capacity of the design / best of {} designs the match did not choose ({best_name}): {} against {best:.1} rad/s^2 (theory {}; the acceleration reached in every direction from rest, gravity held, every motor between its preload and its limit; the unit-ball capacity sigma_min(G) {:.1} measured, {:.1} theory, rad/s^2 per N m; holding the arm at rest takes {:.2} of a limit); {list}",
             measured.len(),
+            crate::train::matching::usable_text(a.usable_measured),
+            crate::train::matching::usable_text(a.usable_theory),
             a.capacity_measured,
-            a.capacity_theory
+            a.capacity_theory,
+            a.holding.fraction
         ),
     );
     if measured.is_empty() {
-        verdict.not_applicable("no alternative design could be laid out")
+        verdict.not_applicable("no alternative design could be measured")
     } else {
         verdict
     }

@@ -20,6 +20,7 @@ use crate::design::Design;
 use crate::error::{InputError, Result};
 use crate::model::Model;
 use crate::train::GearTrain;
+use nalgebra::{DVector, Vector3};
 pub use read::{load, parse};
 
 /// Namespace URI of the extension elements.
@@ -72,4 +73,37 @@ impl Mechanism {
             train,
         })
     }
+}
+
+/// Gravity in the base frame of every arm: 9.81 m/s^2 along -z (URDF's z up).
+pub fn standard_gravity() -> Vector3<f64> {
+    Vector3::new(0.0, 0.0, -9.81)
+}
+
+/// Generalized gravity torques on the primary joints (N m) for gravity `g` (m/s^2, world),
+/// gears moving with their bearing links: `sum m J_v^T g` over links and gears.
+pub fn gravity_torques(mech: &Mechanism, q: &[f64], g: &Vector3<f64>) -> DVector<f64> {
+    let posed = mech.arm.pose(q);
+    let n = mech.arm.dof();
+    let mut tau = DVector::zeros(n);
+    let mut add = |mass: f64, c: Vector3<f64>, upto: usize| {
+        for j in 0..upto {
+            tau[j] += posed.axes[j].cross(&(c - posed.points[j])).dot(&(g * mass));
+        }
+    };
+    for i in 1..=n {
+        let l = &mech.arm.links[i].inertial;
+        add(
+            l.mass,
+            (posed.link_poses[i] * nalgebra::Point3::from(l.com)).coords,
+            i,
+        );
+    }
+    for gear in &mech.train.gears {
+        let c = (posed.link_poses[gear.bearing] * gear.origin.isometry())
+            .translation
+            .vector;
+        add(gear.mass, c, gear.bearing);
+    }
+    tau
 }
