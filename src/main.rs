@@ -201,6 +201,13 @@ impl From<InputError> for Failure {
 }
 
 fn main() -> ExitCode {
+    // A closed pipe (`rbr design MODEL | head`) ends the process quietly, as it does any
+    // Unix filter, instead of a panic in the middle of printing.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     // Ctrl-C stops the runs at their next step; their logs are then closed and kept.
     let _ = ctrlc::set_handler(rbr::sim::interrupt);

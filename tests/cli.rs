@@ -601,3 +601,31 @@ fn the_realistic_plant_changes_the_runs_and_is_reported() {
         stdout(&text)
     );
 }
+
+/// A reader that closes the pipe early (`rbr … | head -1`) ends rbr quietly: no panic on
+/// the broken pipe, and the exit is the closed pipe's (SIGPIPE), not a crash's.
+#[test]
+fn a_closed_pipe_ends_rbr_quietly() {
+    use std::io::Read;
+    use std::os::unix::process::ExitStatusExt;
+    let mut child = Command::new(RBR)
+        .args(["structures", "--dof", "6"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run rbr");
+    let mut first = [0u8; 16];
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    // Dropping our end closes the pipe while rbr is still printing.
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert!(
+        !err.contains("panicked") && !err.contains("Broken pipe"),
+        "{err}"
+    );
+    assert!(
+        out.status.success() || out.status.signal() == Some(libc::SIGPIPE),
+        "{:?}",
+        out.status
+    );
+}

@@ -653,8 +653,10 @@ pub fn verification(v: &crate::verify::Verification) -> String {
     }
     s += &runs(v);
     if let Some(gm) = &v.gear_match {
+        // The headline only: the scan is in `rbr design -o`'s summary.txt.
         s += "\n";
-        s += &gear_match(gm);
+        s += gear_match(gm).lines().next().unwrap_or_default();
+        s += "\n";
     }
     let count = |st| v.verdicts.iter().filter(|x| x.state == st).count();
     s += &format!(

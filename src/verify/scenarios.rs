@@ -14,8 +14,9 @@ use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 use std::f64::consts::PI;
 
-/// Ramp-in of the reversal trajectory, s.
-const REVERSAL_RAMP: f64 = 0.1;
+/// Ramp-in of the reversal trajectory, in periods of `f_0`: the controller's bandwidth
+/// sets how fast the arm may be started.
+const REVERSAL_RAMP_PERIODS: f64 = 1.0;
 /// Largest motor command of the reversal trajectory relative to its limit (rigid model):
 /// room left for the feedback and the preload.
 pub const REVERSAL_TORQUE: f64 = 0.6;
@@ -36,7 +37,8 @@ pub struct ReversalPlan {
     /// largest motor command of the rigid model is [`REVERSAL_TORQUE`] of its limit),
     /// each within the joint's URDF range.
     pub trajectory: Sinusoid,
-    /// Ramp plus [`REVERSAL_PERIODS`] periods of `f_0`, s.
+    /// Ramp ([`REVERSAL_RAMP_PERIODS`] periods of `f_0`) plus [`REVERSAL_PERIODS`] periods
+    /// of `f_0`, s.
     pub duration: f64,
     /// Torque gravity exerts on each joint at the design posture, N m.
     pub gravity_torque: Vec<f64>,
@@ -55,7 +57,8 @@ pub fn reversal_plan(p: &Prepared) -> ReversalPlan {
     let n = mech.arm.dof();
     let f0 = p.conditions.bandwidth;
     let frequency: Vec<f64> = (0..n).map(|j| f0 * (1.0 + 0.2 * j as f64)).collect();
-    let duration = REVERSAL_RAMP + REVERSAL_PERIODS / f0;
+    let ramp = REVERSAL_RAMP_PERIODS / f0;
+    let duration = ramp + REVERSAL_PERIODS / f0;
     let q = &mech.posture;
     let gravity = crate::train::mechanism::gravity_torques(mech, q, &p.conditions.gravity);
     let m_tot = crate::train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
@@ -87,7 +90,7 @@ pub fn reversal_plan(p: &Prepared) -> ReversalPlan {
         let with = |scale: f64, s: f64| Sinusoid {
             amplitude: (0..n).map(|j| (scale * base[j] + s).min(room[j])).collect(),
             frequency: frequency.clone(),
-            ramp: REVERSAL_RAMP,
+            ramp,
         };
         let peak = |t: &Sinusoid| sim::rigid_preview(p, t, duration).peak_command;
         // The gravity swings alone may ask too much: then scale them down to fit.
