@@ -620,7 +620,7 @@ fn usable_capacity_is_the_inscribed_radius_of_the_reachable_accelerations() {
             let u = u / u.norm();
             u.dot(&c) + g.column_iter().map(|gk| u.dot(&gk).abs()).sum::<f64>()
         };
-        let mut random = |rng: &mut rand_chacha::ChaCha8Rng| {
+        let random = |rng: &mut rand_chacha::ChaCha8Rng| {
             DVector::from_fn(n, |_, _| rng.random_range(-1.0..1.0f64))
         };
         // Each facet is a local minimum of h on the sphere: refine the 30 best of 20 000
