@@ -466,25 +466,20 @@ pub struct Structure {
     pub measured: Vec<Vec<f64>>,
     /// Designed A.
     pub designed: Vec<Vec<f64>>,
-    /// Largest deviation from the designed A: relative on its non-zeros, relative to its
-    /// largest element on its zeros.
+    /// Largest deviation from the designed A, per column (one motor's probe): the largest
+    /// difference over the column's largest element.
     pub deviation: f64,
     /// Per probe (motor): time step, steps, simulated and wall time.
     pub timing: Vec<sim::RunTiming>,
 }
 
-/// Deviation of `m` from `d`: relative on non-zeros, relative to the largest |d| on zeros.
+/// Deviation of `m` from `d` per column, as the accel probes' error is measured: a probe
+/// of motor k measures column k, and its error is a fraction of that column's size (the
+/// cross-talk of a column's large elements into its small ones through the held arm).
 fn deviation(m: &DMatrix<f64>, d: &DMatrix<f64>) -> f64 {
-    let scale = d.amax();
-    m.iter()
-        .zip(d.iter())
-        .map(|(x, y)| {
-            if *y != 0.0 {
-                (x - y).abs() / y.abs()
-            } else {
-                x.abs() / scale
-            }
-        })
+    m.column_iter()
+        .zip(d.column_iter())
+        .map(|(x, y)| (x - y).amax() / y.amax())
         .fold(0.0, f64::max)
 }
 

@@ -485,7 +485,7 @@ pub fn structure_matrix(s: &Structure) -> Verdict {
         s.deviation <= PROBE_BOUND,
         s.deviation,
         PROBE_BOUND,
-        "largest deviation of the measured A (held joints, motor probes) from the designed A, relative".into(),
+        "largest deviation of the measured A (held joints, a probe per motor) from the designed A, per column: over that column's largest element".into(),
     )
 }
 
