@@ -358,7 +358,7 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
         );
         // A line moves only for a gain above the search's resolution.
         let gaining: Vec<usize> = (0..lines)
-            .filter(|&k| moves[k].1 > best * (1.0 + TOLERANCE))
+            .filter(|&k| moves[k].1 > best + TOLERANCE * best.abs())
             .collect();
         let Some(&top) = gaining
             .iter()
