@@ -657,3 +657,19 @@ fn usable_capacity_is_the_inscribed_radius_of_the_reachable_accelerations() {
         assert!(least <= r + 1e-6, "n {n}: radius {r}, searched {least}");
     }
 }
+
+/// A flat zonotope (generators spanning less than the space) has no inner ball; a
+/// non-finite measurement gives no capacity at all, never an infinite one.
+#[test]
+fn usable_capacity_of_a_flat_or_unmeasured_map_is_zero_or_nan() {
+    use rbr::train::matching::inscribed_radius;
+    let flat = DMatrix::from_row_slice(
+        3,
+        4,
+        &[1.0, 0.0, 1.0, 2.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(inscribed_radius(&flat, &DVector::zeros(3)), 0.0);
+    let mut broken = DMatrix::identity(3, 4);
+    broken[(1, 1)] = f64::NAN;
+    assert!(inscribed_radius(&broken, &DVector::zeros(3)).is_nan());
+}

@@ -141,11 +141,19 @@ pub fn usable(mech: &Mechanism, g: &DMatrix<f64>) -> f64 {
 }
 
 /// Signed distance from the origin to the boundary of the zonotope
-/// `{centre + generators t : |t_k| <= 1}` in R^n (positive inside). Its facets are normal
+/// `{centre + generators t : |t_k| <= 1}` in R^n (positive inside; 0 for a flat one, NaN
+/// for non-finite input). Its facets are normal
 /// to the spans of n-1 generators, so the distance is the least over those normals u of
 /// `sum_k |u . g_k| - |u . centre|`.
 pub fn inscribed_radius(generators: &DMatrix<f64>, centre: &DVector<f64>) -> f64 {
     let (n, m) = generators.shape();
+    if generators
+        .iter()
+        .chain(centre.iter())
+        .any(|x| !x.is_finite())
+    {
+        return f64::NAN;
+    }
     let mut normals = Vec::new();
     if n == 1 {
         normals.push(DVector::from_element(1, 1.0));
@@ -166,6 +174,10 @@ pub fn inscribed_radius(generators: &DMatrix<f64>, centre: &DVector<f64>) -> f64
                 normals.push(u / norm);
             }
         }
+    }
+    // No facet normal: the generators span less than R^n and the zonotope is flat.
+    if normals.is_empty() {
+        return 0.0;
     }
     normals
         .iter()

@@ -331,6 +331,14 @@ fn alternatives(
         let mech = d.and_then(|d| Mechanism::from_design(model, &d).map_err(|e| e.message));
         out.push(match mech {
             Ok(m) => match accel(&Prepared::like(&m, p), None) {
+                // A probe that ran but gave no finite accelerations measured nothing.
+                Ok(probes) if !probes.usable_measured.is_finite() => Alternative {
+                    design: name,
+                    measured: None,
+                    theory: None,
+                    holding: Some(probes.holding.fraction),
+                    note: "its accel probes gave no finite accelerations".into(),
+                },
                 Ok(probes) => Alternative {
                     design: name,
                     measured: Some(probes.usable_measured),
