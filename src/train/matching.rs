@@ -4,12 +4,13 @@
 //! arm without weight. The laid-out train adds its own gears (motor idlers, compound
 //! stages, transfer gears and idlers on the links), whose inertia moves the optimum, and
 //! holding the arm against gravity takes part of every motor's torque. This stage scales
-//! every first-stage ratio a_kk by one factor s (`A -> s A`: the inner matrix, the null
-//! vector and every sign are kept), lays the train out again for each s, and keeps the s
-//! that maximizes the usable capacity of the laid-out train: its acceleration capacity
-//! `sigma_min(M_tot^-1 A)` (`M_tot` including every gear) times the torque every motor
-//! has left after holding the arm at rest at the design posture, preload included
-//! ([`holding`]). With massless gears and no gravity the optimum is s = 1, the paper's
+//! the first-stage ratios a_kk — all by one factor s (`A -> s A`), then each line's alone
+//! (column k of A; every sign, so the null vector's signs, kept) — lays the train out
+//! again for each, and keeps the ratios that maximize the usable capacity of the
+//! laid-out train ([`usable`]: the acceleration it reaches in every direction with every
+//! motor between its preload and its limit, gravity held, `M_tot` including every gear).
+//! With massless gears, no gravity and the unit ball of motor torques the optimum is
+//! s = 1, the paper's
 //! match (DESIGN.md §3's Loewner-order result).
 
 use crate::design::{self, Design, allocation};
@@ -46,7 +47,7 @@ pub struct GearMatch {
     pub line_scales: Vec<f64>,
     /// Capacity of the laid-out train at `scale`, rad/s^2 per N m.
     pub capacity: f64,
-    /// Usable capacity of the laid-out train at `scale` ([`usable_capacity`]), rad/s^2.
+    /// Usable capacity of the laid-out train at `scale` ([`capacities`]), rad/s^2.
     pub usable: f64,
     /// The motors holding the arm at rest at `scale`.
     pub holding: Holding,
@@ -104,10 +105,18 @@ pub fn holding(mech: &Mechanism) -> Holding {
     }
 }
 
-/// Usable capacity of a laid-out train at its design posture, rad/s^2: [`usable`] of its
-/// own `M_tot^-1 A`.
-pub fn usable_capacity(mech: &Mechanism) -> f64 {
-    usable(mech, &capacity_map(mech))
+/// Capacity (rad/s^2 per N m, [`capacity`]) and usable capacity (rad/s^2,
+/// [`usable`]) of a laid-out train, from one analysis of its A and `M_tot`.
+pub fn capacities(mech: &Mechanism) -> (f64, f64) {
+    let q = &mech.posture;
+    let a = train::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
+    let m_tot = train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
+    let g = m_tot
+        .clone()
+        .lu()
+        .solve(&a)
+        .expect("M_tot is positive definite");
+    (g.singular_values().min(), usable_with(mech, &m_tot, &g))
 }
 
 /// Usable capacity for the acceleration map `g` (rad/s^2 per N m, rows joints, columns
@@ -120,14 +129,21 @@ pub fn usable_capacity(mech: &Mechanism) -> f64 {
 /// the paper's capacity `sigma_min(g)` (the image of the unit ball of motor torques)
 /// with the motors' real bounds.
 pub fn usable(mech: &Mechanism, g: &DMatrix<f64>) -> f64 {
+    let m_tot =
+        train::total_inertia(&mech.arm, &mech.posture, &mech.train).expect("analysed train");
+    usable_with(mech, &m_tot, g)
+}
+
+/// [`usable`] with the train's `M_tot` (kg m^2) already at hand.
+fn usable_with(mech: &Mechanism, m_tot: &DMatrix<f64>, g: &DMatrix<f64>) -> f64 {
     let q = &mech.posture;
-    let m_tot = train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
     let gravity = crate::train::mechanism::gravity_torques(
         mech,
         q,
         &crate::train::mechanism::standard_gravity(),
     );
     let mut centre = m_tot
+        .clone()
         .lu()
         .solve(&gravity)
         .expect("M_tot is positive definite");
@@ -222,15 +238,9 @@ pub fn capacity(mech: &Mechanism) -> f64 {
     capacity_map(mech).singular_values().min()
 }
 
-/// The design with every element of A (every first-stage ratio a_kk) scaled by `scale`;
+/// The design with line k's first-stage ratio a_kk (column k of A) scaled by `scales[k]`;
 /// its acceleration analysis and inertia-match residual are those of the scaled A with
 /// the input links only.
-pub fn scaled_design(d: &Design, scale: f64) -> Design {
-    rescaled_design(d, &vec![scale; d.outer.len()])
-}
-
-/// The design with line k's first-stage ratio a_kk (column k of A) scaled by `scales[k]`;
-/// analysed as [`scaled_design`].
 pub fn rescaled_design(d: &Design, scales: &[f64]) -> Design {
     let mut s = d.clone();
     let mut a = d.a();
@@ -263,7 +273,7 @@ pub fn usable_text(u: f64) -> String {
 fn rescaled_capacity(model: &Model, d: &Design, scales: &[f64]) -> Option<(f64, f64)> {
     Mechanism::from_design(model, &rescaled_design(d, scales))
         .ok()
-        .map(|m| (capacity(&m), usable_capacity(&m)))
+        .map(|m| capacities(&m))
 }
 
 /// The best of `f` (None: not laid out, ranks last) over `grid` (ln of a scale, ascending;
@@ -321,7 +331,7 @@ fn maximize(
 /// rotor-only match itself cannot be laid out.
 pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
     let rotor = Mechanism::from_design(model, d)?;
-    let (rotor_match_capacity, rotor_match_usable) = (capacity(&rotor), usable_capacity(&rotor));
+    let (rotor_match_capacity, rotor_match_usable) = capacities(&rotor);
     let lines = d.outer.len();
     let bounds = (SCALE_RANGE.0.ln(), SCALE_RANGE.1.ln());
     let mut grid = vec![bounds.0];
@@ -396,11 +406,12 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
     let q = &mech.posture;
     let a = train::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
     let m_tot = train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
+    let (capacity, usable) = capacities(&mech);
     let gm = GearMatch {
         scale,
         line_scales: scales,
-        capacity: capacity(&mech),
-        usable: usable_capacity(&mech),
+        capacity,
+        usable,
         holding: holding(&mech),
         rotor_match_capacity,
         rotor_match_usable,
