@@ -153,6 +153,67 @@ fn probes_measure_the_structure_matrix_and_the_acceleration_map() {
 }
 
 #[test]
+fn the_held_probe_damps_the_drive_against_the_clamped_arm() {
+    // The SO-101 held at its joints: the gears then swing against the clamped arm in modes
+    // below the free drive's lowest mesh mode (8.9 Hz against 22.6 Hz), which dampers on the
+    // joints alone leave at the meshes' own damping. The hold's dampers on every coordinate
+    // decay every mode of the linearized held drive at least 10x faster, and the measured A
+    // is within the 1 % the verdict asks. Failure path: the same springs and time, dampers
+    // on the joints alone (critical for M_tot,jj), and motor 3's column misses by over 1 %.
+    let (_, design, mech) = mechanism_of("so101");
+    let p = Prepared::new(&mech, &Conditions::default());
+    let hold = sim::Hold::new(&p);
+    let drive =
+        sim::drive_train::DriveTrain::new(&mech, &sim::world::design_positions(&mech)).unwrap();
+    let m_tot = rbr::train::total_inertia(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let w = 2.0 * std::f64::consts::PI * p.modes.lowest;
+    let size = sim::world::full_mass_matrix(&mech, &mech.posture).nrows();
+    let joints_only = sim::Hold {
+        damping: (0..size)
+            .map(|i| {
+                if i < mech.arm.dof() {
+                    2.0 * m_tot[(i, i)] * w
+                } else {
+                    0.0
+                }
+            })
+            .collect(),
+        ..hold.clone()
+    };
+    let joints_only_decay = drive.slowest_decay(
+        &mech,
+        &mech.posture,
+        &joints_only.stiffness,
+        &joints_only.damping,
+    );
+    eprintln!(
+        "slowest decay: hold {:.2} /s, joints-only dampers {:.2} /s",
+        hold.decay, joints_only_decay
+    );
+    assert!(hold.decay > 10.0 * joints_only_decay, "{hold:?}");
+    let s = verify::structure(&p, &design.a(), None).unwrap();
+    eprintln!("deviation {:.3e}", s.deviation);
+    assert!(s.deviation < 0.01, "{s:?}");
+    let motor = 2;
+    let probe = sim::probe(&p, motor, Some(&joints_only), &mut |_| {}).unwrap();
+    let column = design.a().column(motor).into_owned();
+    let missed = probe
+        .holding_torque
+        .as_deref()
+        .unwrap()
+        .iter()
+        .zip(column.iter())
+        .map(|(h, a)| (-h / probe.torque - a).abs())
+        .fold(0.0, f64::max)
+        / column.amax();
+    eprintln!(
+        "joints-only dampers: column {} misses by {missed:.3e}",
+        motor + 1
+    );
+    assert!(missed > 0.01, "{probe:?}");
+}
+
+#[test]
 fn encoder_noise_about_zero_torque_is_not_a_reversal() {
     // articulated-3dof held at its posture on the realistic plant: joint 1 (vertical axis)
     // needs no torque, so its commanded torque is encoder noise about zero. Without the

@@ -539,6 +539,16 @@ fn conditions(v: &crate::verify::Verification) -> String {
             );
         }
     }
+    if let Some(st) = &v.structure {
+        let h = &st.hold;
+        s += &format!(
+            "  structure probes: joints held by springs at the lowest mesh mode, dampers alpha M_ii on every coordinate, alpha {:.1} /s (the held drive's slowest decay {:.1} /s); holding torque averaged from {:.3} s after the ramp, over 4 lowest-mode periods
+",
+            h.alpha,
+            h.decay,
+            h.settling
+        );
+    }
     if !v.plant.is_ideal() {
         let p = &v.plant;
         s += &format!(

@@ -259,6 +259,59 @@ impl DriveTrain {
         k
     }
 
+    /// Damping matrix of the meshes in contact (N m s/rad, generalized coordinates):
+    /// `sum_m d_m g_m g_m^T`.
+    pub fn damping_matrix(&self, size: usize) -> nalgebra::DMatrix<f64> {
+        let mut c = nalgebra::DMatrix::zeros(size, size);
+        for m in &self.meshes {
+            c += &m.jacobian * m.jacobian.transpose() * m.element.damping;
+        }
+        c
+    }
+
+    /// Slowest decay rate (1/s) of the drive linearized at joint angles q, every mesh in
+    /// contact, with springs `stiffness` (N m/rad) on the first coordinates (the joints)
+    /// and dampers `damping` (N m s/rad) on every generalized coordinate added: the least
+    /// `-Re s` over the roots of `det(M s^2 + C s + K) = 0`. Zero where a motion is left
+    /// free or undamped.
+    pub fn slowest_decay(
+        &self,
+        mech: &Mechanism,
+        q: &[f64],
+        stiffness: &[f64],
+        damping: &[f64],
+    ) -> f64 {
+        let m = full_mass_matrix(mech, q);
+        let size = m.nrows();
+        let mut k = self.stiffness_matrix(size);
+        let mut c = self.damping_matrix(size);
+        for (j, &s) in stiffness.iter().enumerate() {
+            k[(j, j)] += s;
+        }
+        for (i, &d) in damping.iter().enumerate() {
+            c[(i, i)] += d;
+        }
+        let m_inv = m
+            .cholesky()
+            .expect("the mass matrix is positive definite")
+            .inverse();
+        // First-order form x = (p, v): x' = [[0, I], [-M^-1 K, -M^-1 C]] x.
+        let mut state = nalgebra::DMatrix::zeros(2 * size, 2 * size);
+        state.view_mut((0, size), (size, size)).fill_with_identity();
+        state
+            .view_mut((size, 0), (size, size))
+            .copy_from(&(-&m_inv * k));
+        state
+            .view_mut((size, size), (size, size))
+            .copy_from(&(-&m_inv * c));
+        state
+            .complex_eigenvalues()
+            .iter()
+            .map(|s| -s.re)
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0)
+    }
+
     /// Natural frequencies (rad/s, ascending) of the drive with every mesh in contact at
     /// joint angles q: `K v = w^2 M v`. The first n are the arm's free motions (zero).
     pub fn natural_frequencies(&self, mech: &Mechanism, q: &[f64]) -> Vec<f64> {

@@ -29,7 +29,7 @@ pub use plant::Plant;
 pub use prepare::{
     Conditions, Faults, Modes, Prepared, TimeStep, conventional, mesh_modes, without_motor,
 };
-pub use probe::{Probe, probe};
+pub use probe::{Hold, Probe, probe};
 pub use tracking::{
     Divergence, RigidPreview, RunStats, RunTiming, Sample, Tracker, interrupt, rigid_preview, track,
 };

@@ -50,20 +50,103 @@ fn probe_torque(
     (0.005 * limit).min(2.0 * PROBE_EXCURSION / (g * duration * duration))
 }
 
+/// Decay, as a fraction of their size at the probe ramp's end, that the held drive's
+/// transients reach before its holding torque is averaged: 1e-4, so that a transient as
+/// large as the probe itself leaves 0.01 % in a structure matrix held to 1 %.
+pub const HOLD_SETTLED: f64 = 1e-4;
+
+/// How the `structure` probe holds the arm: springs on the joints and viscous dampers on
+/// every generalized coordinate (joints and gears), both acting through rapier's implicit
+/// joint springs and damping. At rest the dampers carry nothing, so the holding torque is
+/// the springs' alone; they only make the drive's transients die.
+///
+/// Held joints turn the drive's motions into modes of the gears against the clamped arm,
+/// some below the free drive's lowest mesh mode (on the SO-101: 8.9 Hz against 22.6 Hz)
+/// and, with the meshes' light damping, barely damped (0.02 of critical): a damper on the
+/// joints alone does not reach them. Dampers `alpha M_ii` on every coordinate (M the full
+/// mass matrix) are near mass-proportional damping, which decays every oscillating mode at
+/// `alpha/2`; too large an `alpha` over-damps the slowest ones instead (their root
+/// `w^2/alpha`), so `alpha` is the one giving the fastest slowest decay of the linearized
+/// held drive.
+#[derive(Clone, Debug, Serialize)]
+pub struct Hold {
+    /// Joint springs, N m/rad: `M_tot,jj w^2`, w the lowest mesh mode (rad/s).
+    pub stiffness: Vec<f64>,
+    /// Dampers on every generalized coordinate, N m s/rad: `alpha M_ii`.
+    pub damping: Vec<f64>,
+    /// `alpha`, 1/s.
+    pub alpha: f64,
+    /// Slowest decay rate of the linearized held drive (the URDF's joint damping and the
+    /// meshes' included), 1/s.
+    pub decay: f64,
+    /// Time from the ramp's end for its transients to decay to [`HOLD_SETTLED`], s.
+    pub settling: f64,
+}
+
+impl Hold {
+    /// The hold for `p`'s mechanism at its design posture.
+    pub fn new(p: &Prepared) -> Hold {
+        let mech = &p.mech;
+        let q0 = &mech.posture;
+        let w = 2.0 * PI * p.modes.lowest;
+        let m_tot = train::total_inertia(&mech.arm, q0, &mech.train).expect("analysed train");
+        let m = world::full_mass_matrix(mech, q0);
+        let stiffness: Vec<f64> = (0..mech.arm.dof()).map(|j| m_tot[(j, j)] * w * w).collect();
+        let drive = DriveTrain::new(mech, &world::design_positions(mech)).expect("analysed train");
+        let urdf: Vec<f64> = mech.arm.joints.iter().map(|j| j.damping).collect();
+        let damping = |alpha: f64| -> Vec<f64> {
+            (0..m.nrows())
+                .map(|i| alpha * m[(i, i)] + urdf.get(i).copied().unwrap_or(0.0))
+                .collect()
+        };
+        let decay = |alpha: f64| drive.slowest_decay(mech, q0, &stiffness, &damping(alpha));
+        // Golden-section search on ln(alpha / w) over [-3, 2]: the slowest decay rises as
+        // alpha/2 and then falls as w_min^2/alpha, one maximum.
+        let (mut lo, mut hi) = (-3.0_f64, 2.0_f64);
+        let r = (5.0_f64.sqrt() - 1.0) / 2.0;
+        let (mut a, mut b) = (hi - r * (hi - lo), lo + r * (hi - lo));
+        let (mut fa, mut fb) = (decay(w * a.exp()), decay(w * b.exp()));
+        while hi - lo > 0.02 {
+            if fa >= fb {
+                (hi, b, fb) = (b, a, fa);
+                a = hi - r * (hi - lo);
+                fa = decay(w * a.exp());
+            } else {
+                (lo, a, fa) = (a, b, fb);
+                b = lo + r * (hi - lo);
+                fb = decay(w * b.exp());
+            }
+        }
+        let (alpha, decay) = if fa >= fb {
+            (w * a.exp(), fa)
+        } else {
+            (w * b.exp(), fb)
+        };
+        Hold {
+            stiffness,
+            damping: damping(alpha),
+            alpha,
+            decay,
+            settling: (1.0 / HOLD_SETTLED).ln() / decay,
+        }
+    }
+}
+
 /// Probe one motor from rest at the design posture: the motors hold the arm against
 /// gravity with every motor at its preload (the start is a static equilibrium), and motor
 /// `motor` adds a probe torque ramped in over two periods of the lowest mesh mode
-/// (quasi-static for the drive). With `held` (probe 5 % of the motor's limit), critically
-/// damped springs at half the lowest mesh mode hold every joint at the design posture and
-/// their torque, averaged over the last four of eight lowest-mode periods, is returned.
-/// Otherwise (probe sized by [`probe_torque`], so the posture and M barely change) the
-/// joints move freely, the controller cancelling the URDF's joint damping, and
-/// `q - q* = g S2(t) + c r(t)` is fitted per joint over eight periods (S2 the double
-/// integral of the ramp r; c the drive's quasi-static deflection); g is the acceleration.
+/// (quasi-static for the drive). With `hold` (probe 5 % of the motor's limit), the joints
+/// are held at the design posture as [`Hold`] says; once the ramp's transients have
+/// settled ([`Hold::settling`]) the springs' torque is averaged over four lowest-mode
+/// periods and returned. Otherwise (probe sized by [`probe_torque`], so the posture and M
+/// barely change) the joints move freely, the controller cancelling the URDF's joint
+/// damping, and `q - q* = g S2(t) + c r(t)` is fitted per joint over eight periods (S2 the
+/// double integral of the ramp r; c the drive's quasi-static deflection); g is the
+/// acceleration.
 pub fn probe(
     p: &Prepared,
     motor: usize,
-    held: bool,
+    hold: Option<&Hold>,
     observer: &mut dyn FnMut(&Sample),
 ) -> Result<Probe, Divergence> {
     let wall = std::time::Instant::now();
@@ -71,8 +154,9 @@ pub fn probe(
     let c = &p.conditions;
     let n = mech.arm.dof();
     let q0 = mech.posture.clone();
+    let held = hold.is_some();
     let controller = Controller::new(mech, Allocation::Redundant, c);
-    let hold = drive::distribute(
+    let at_rest = drive::distribute(
         &controller.pinv,
         &controller.xi0,
         &controller.dir,
@@ -83,32 +167,34 @@ pub fn probe(
     let lambda = if c.faults.no_preload {
         0.0
     } else {
-        hold.lambda
+        at_rest.lambda
     };
     let motors = drive::MotorElement::of_train(&mech.train, true, &c.faults);
-    let mut world = preloaded_world(p, &(&hold.xi + &controller.xi0 * (lambda - hold.lambda)));
+    let mut world = preloaded_world(
+        p,
+        &(&at_rest.xi + &controller.xi0 * (lambda - at_rest.lambda)),
+    );
     let drive = DriveTrain::new(mech, &world::design_positions(mech)).expect("analysed train");
     let mut stepper = MeshStepper::new(c.mesh_scheme);
     let period = 1.0 / p.modes.lowest;
-    let (ramp_time, duration) = (2.0 * period, 8.0 * period);
+    let ramp_time = 2.0 * period;
+    let (average_from, duration) = match hold {
+        Some(h) => (
+            ramp_time + h.settling,
+            ramp_time + h.settling + 4.0 * period,
+        ),
+        None => (0.0, 8.0 * period),
+    };
     let ramp = |t: f64| {
         let x = (t / ramp_time).min(1.0);
         x * x * (3.0 - 2.0 * x)
     };
     let torque = probe_torque(mech, motor, held, duration) * controller.dir[motor];
-    let m_tot = train::total_inertia(&mech.arm, &q0, &mech.train).expect("analysed train");
-    let w_hold = 2.0 * PI * p.modes.lowest / 2.0;
-    let spring: Vec<(f64, f64)> = (0..n)
-        .map(|j| {
-            let m = m_tot[(j, j)];
-            (m * w_hold * w_hold, 2.0 * m * w_hold)
-        })
-        .collect();
-    if held {
-        world.hold_joints(&spring, &q0);
+    if let Some(h) = hold {
+        world.hold_joints(&h.stiffness, &q0, &h.damping);
     }
     let steps = (duration / p.dt).round() as usize;
-    let average_from = ((duration - 4.0 * period) / p.dt).round() as usize;
+    let average_from = (average_from / p.dt).round() as usize;
     let every = ((c.control_period / p.dt).round() as usize).max(1);
     let desired = DVector::from_column_slice(&q0);
     let (mut s1, mut s2) = (0.0, 0.0);
@@ -123,14 +209,15 @@ pub fn probe(
         let vel = world.velocities();
         check_finite(mech, t, &pos, &vel)?;
         let theta: Vec<f64> = pos.iter().take(n).copied().collect();
-        // Gravity and the URDF's joint damping compensated: the probe alone accelerates.
+        // Gravity and (free joints) the URDF's joint damping compensated: the probe alone
+        // accelerates. Held, the URDF's damping is part of the hold's.
         let damping = DVector::from_iterator(
             n,
             mech.arm
                 .joints
                 .iter()
                 .enumerate()
-                .map(|(j, joint)| joint.damping * vel[j]),
+                .map(|(j, joint)| if held { 0.0 } else { joint.damping * vel[j] }),
         );
         let mut xi = &controller.pinv
             * (damping - crate::train::mechanism::gravity_torques(mech, &theta, &c.gravity))
@@ -139,10 +226,11 @@ pub fn probe(
         let applied: Vec<f64> = (0..xi.len()).map(|k| motors[k].applied(xi[k])).collect();
         world.reset_torques();
         world::apply_motor_torques(&mut world, &mech.train, &applied);
-        if held && step >= average_from {
-            // The holding springs' torque (rapier applies it, implicitly).
+        if let Some(h) = hold.filter(|_| step >= average_from) {
+            // The holding springs' torque (rapier applies it, implicitly; the dampers'
+            // share averages to nothing at rest and is left out).
             for j in 0..n {
-                holding[j] += -spring[j].0 * (pos[j] - q0[j]) - spring[j].1 * vel[j];
+                holding[j] += -h.stiffness[j] * (pos[j] - q0[j]);
             }
         }
         let loads = stepper.loads(&drive, &world, &pos, &vel, p.dt);

@@ -356,20 +356,25 @@ impl World {
         self.physics.step();
     }
 
-    /// Hold each primary joint j with a spring-damper `(k_j N m/rad, c_j N m s/rad)` about
-    /// the angle `rest_j` (rad), integrated implicitly by rapier (its joint springs and
-    /// joint damping): stiff against the links' own inertia, it stays stable at any step.
-    pub fn hold_joints(&mut self, springs: &[(f64, f64)], rest: &[f64]) {
-        for (k, (&(stiffness, damping), &angle)) in springs.iter().zip(rest).enumerate() {
+    /// Hold each primary joint j with a spring of `stiffness[j]` N m/rad about the angle
+    /// `rest[j]` (rad), and add a viscous damper of `damping[i]` N m s/rad on every
+    /// generalized coordinate i (order of [`Self::positions`]), integrated implicitly by
+    /// rapier (its joint springs and joint damping): stiff against the links' own inertia,
+    /// it stays stable at any step.
+    pub fn hold_joints(&mut self, stiffness: &[f64], rest: &[f64], damping: &[f64]) {
+        for (k, (&stiffness, &angle)) in stiffness.iter().zip(rest).enumerate() {
             let l = self.coords[k];
-            let dof = self.dof_of(l);
             let mb = self.multibody_mut(l);
             // The revolute joint's free axis is its local x, rapier's angular axis 3.
             mb.link_mut(l.id)
                 .expect("link")
                 .joint
                 .set_spring(3, stiffness, angle);
-            mb.damping_mut()[dof] += damping;
+        }
+        for (k, &c) in damping.iter().enumerate() {
+            let l = self.coords[k];
+            let dof = self.dof_of(l);
+            self.multibody_mut(l).damping_mut()[dof] += c;
         }
     }
 

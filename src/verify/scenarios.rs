@@ -471,6 +471,8 @@ pub struct Structure {
     pub deviation: f64,
     /// Per probe (motor): time step, steps, simulated and wall time.
     pub timing: Vec<sim::RunTiming>,
+    /// How the joints were held.
+    pub hold: sim::Hold,
 }
 
 /// Deviation of `m` from `d` per column, as the accel probes' error is measured: a probe
@@ -484,8 +486,12 @@ fn deviation(m: &DMatrix<f64>, d: &DMatrix<f64>) -> f64 {
 }
 
 /// One probe per motor, on every core, logged as `<scenario>-motor<k>`.
-fn probes(p: &Prepared, held: bool, logs: Option<&LogBook>) -> Result<Vec<sim::Probe>, Divergence> {
-    let scenario_name = if held { "structure" } else { "accel" };
+fn probes(
+    p: &Prepared,
+    hold: Option<&sim::Hold>,
+    logs: Option<&LogBook>,
+) -> Result<Vec<sim::Probe>, Divergence> {
+    let scenario_name = if hold.is_some() { "structure" } else { "accel" };
     let jobs = (0..p.mech.train.motors.len())
         .map(|k| {
             move || {
@@ -493,7 +499,7 @@ fn probes(p: &Prepared, held: bool, logs: Option<&LogBook>) -> Result<Vec<sim::P
                     logs,
                     &format!("{scenario_name}-motor{}", k + 1),
                     &p.mech,
-                    |o| sim::probe(p, k, held, o),
+                    |o| sim::probe(p, k, hold, o),
                 )
             }
         })
@@ -503,7 +509,7 @@ fn probes(p: &Prepared, held: bool, logs: Option<&LogBook>) -> Result<Vec<sim::P
 
 /// The `accel` scenario: one free probe per motor.
 pub fn accel(p: &Prepared, logs: Option<&LogBook>) -> Result<Probes, Divergence> {
-    Ok(probes_from(&p.mech, &probes(p, false, logs)?))
+    Ok(probes_from(&p.mech, &probes(p, None, logs)?))
 }
 
 /// The `structure` scenario: one held probe per motor, compared with `designed` (rows).
@@ -512,7 +518,8 @@ pub fn structure(
     designed: &DMatrix<f64>,
     logs: Option<&LogBook>,
 ) -> Result<Structure, Divergence> {
-    let probes = probes(p, true, logs)?;
+    let hold = sim::Hold::new(p);
+    let probes = probes(p, Some(&hold), logs)?;
     let n = p.mech.arm.dof();
     let mut a = DMatrix::zeros(n, probes.len());
     for (k, pr) in probes.iter().enumerate() {
@@ -524,5 +531,6 @@ pub fn structure(
         deviation: deviation(&a, designed),
         measured: rows(&a),
         designed: rows(designed),
+        hold,
     })
 }
