@@ -194,6 +194,13 @@ fn probe_verdicts_fail_past_one_percent() {
         designed: vec![],
         deviation: d,
         timing: vec![],
+        hold: rbr::sim::Hold {
+            stiffness: vec![],
+            damping: vec![],
+            alpha: 1.0,
+            decay: 1.0,
+            settling: 1.0,
+        },
     };
     assert!(structure_verdict(&s(0.004)).holds());
     assert!(structure_verdict(&s(0.012)).fails());

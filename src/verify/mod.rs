@@ -14,8 +14,9 @@
 //! - `accel`: the holding torques plus a small probe on one motor at a time (0.5 % of its
 //!   limit or less, so that no joint moves more than 1 mrad; in its own direction, ramped
 //!   in smoothly; the URDF's joint damping compensated); the joint accelerations are fitted.
-//! - `structure`: as `accel`, the joints held by stiff springs: the springs' average torque
-//!   balances `A xi_probe`.
+//! - `structure`: as `accel`, the joints held by springs and every coordinate damped
+//!   ([`sim::Hold`]): the springs' average torque, once the drive has settled, balances
+//!   `A xi_probe`.
 
 mod scenarios;
 mod verdicts;
