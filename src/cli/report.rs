@@ -315,12 +315,18 @@ pub fn primary_arm(model: &crate::model::Model) -> String {
 /// how the motors hold the arm.
 pub fn gear_match(gm: &crate::train::matching::GearMatch) -> String {
     let mut s = format!(
-        "Gear-aware inertia match: every first-stage ratio x{:.4}, then each line's alone: \
-         x[{}] on the rotor-only ratios: capacity of the laid-out \
+        "Gear-aware inertia match: every first-stage ratio x{:.4}, then each line's alone \
+         ({} sweeps, {}): x[{}] on the rotor-only ratios: capacity of the laid-out \
          train {:.1} rad/s^2 per N m, usable {} (every motor between its preload \
          and its limit, gravity held; holding the arm at rest takes at most {:.2} of a \
          limit); the paper's rotor-only match: {:.1} rad/s^2 per N m, usable {}\n",
         gm.scale,
+        gm.sweeps,
+        if gm.converged {
+            "until no line gained"
+        } else {
+            "stopped at the most allowed, still gaining"
+        },
         gm.line_scales
             .iter()
             .map(|x| format!("{x:.4}"))

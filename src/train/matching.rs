@@ -34,8 +34,9 @@ pub const TOLERANCE: f64 = 1e-3;
 /// half, up to twice) and the grid points over it (geometric).
 const LINE_RANGE: (f64, f64) = (0.5, 2.0);
 const LINE_GRID: usize = 9;
-/// Most sweeps over the lines.
-const LINE_SWEEPS: usize = 6;
+/// Most sweeps over the lines, per line: a sweep moves one line (or several together), so
+/// a search that must move every line a few times needs a few sweeps per line.
+const LINE_SWEEPS_PER_LINE: usize = 4;
 
 /// What the gear-aware match found.
 #[derive(Clone, Debug, Serialize)]
@@ -66,6 +67,10 @@ pub struct GearMatch {
     /// Coarse search of the common scale: (s, capacity in rad/s^2 per N m, usable
     /// capacity in rad/s^2) for every scale whose train could be laid out.
     pub samples: Vec<(f64, f64, f64)>,
+    /// Sweeps over the lines the second step made, and whether it stopped because no line
+    /// gained (rather than at `4 x lines` sweeps).
+    pub sweeps: usize,
+    pub converged: bool,
 }
 
 /// The motors holding a laid-out arm at rest at its design posture against
@@ -326,7 +331,7 @@ fn maximize(
 /// Find the first-stage ratios that maximize the laid-out train's usable capacity: one
 /// common scale s over a geometric grid on [`SCALE_RANGE`] refined by golden-section
 /// search, then each line's ratio alone over [`LINE_RANGE`] the same way, sweeping the
-/// lines until none gains (at most [`LINE_SWEEPS`] times). Every point is a train laid
+/// lines until none gains (at most [`LINE_SWEEPS_PER_LINE`] sweeps per line). Every point is a train laid
 /// out anew. Returns the scaled design and what was found. An error only if the
 /// rotor-only match itself cannot be laid out.
 pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
@@ -361,7 +366,9 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
     // Each sweep finds every line's best move from the same ratios, the lines in
     // parallel; then takes all the gaining moves together if that gains most, else the
     // best one alone.
-    for _ in 0..LINE_SWEEPS {
+    let (mut sweeps, mut converged) = (0, false);
+    while sweeps < LINE_SWEEPS_PER_LINE * lines {
+        sweeps += 1;
         let base = &scales;
         let moves: Vec<(f64, f64)> = crate::parallel(
             (0..lines)
@@ -386,6 +393,7 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
             .iter()
             .max_by(|&&a, &&b| moves[a].1.total_cmp(&moves[b].1))
         else {
+            converged = true;
             break;
         };
         let mut together = scales.clone();
@@ -419,6 +427,8 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
         train_structure_matrix: design::rows(&a),
         total_inertia: design::rows(&m_tot),
         samples,
+        sweeps,
+        converged,
     };
     Ok((scaled, gm))
 }
