@@ -450,6 +450,48 @@ fn negative_controls_make_the_verdicts_fail() {
 }
 
 #[test]
+fn a_failing_error_ratio_says_how_much_of_the_baseline_error_is_backlash() {
+    // The double pendulum's error ratio fails: the conventional drive is rerun without
+    // backlash, and that run is the same as the conventional run of `--inject backlash:0`
+    // (the plant changed another way: there by the fault, here mesh by mesh). Backlash adds
+    // to the conventional drive's error; the detail gives its share. Where backlash is
+    // already removed, nothing is rerun.
+    let o = rbr(&["verify", DOUBLE_PENDULUM, "--json", "--no-log"]);
+    let list = verdicts(&o);
+    let v = verdict(&list, "baseline error / RBR error");
+    assert_eq!(v["state"], "fails", "{v}");
+    let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let with = json["tracking"]["conventional"]["max_error"]
+        .as_f64()
+        .unwrap();
+    let without = json["tracking"]["conventional_without_backlash"]["max_error"]
+        .as_f64()
+        .expect("rerun without backlash");
+    assert!(without < with, "{without} vs {with}");
+    let share = format!(
+        "backlash makes {:.0} % of its error",
+        100.0 * (1.0 - without / with)
+    );
+    assert!(v["detail"].as_str().unwrap().contains(&share), "{v}");
+    let (o, list) = injected(DOUBLE_PENDULUM, "backlash:0");
+    let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let removed = json["tracking"]["conventional"]["max_error"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (removed - without).abs() <= 1e-9 * without,
+        "{removed} vs {without}"
+    );
+    assert!(json["tracking"]["conventional_without_backlash"].is_null());
+    assert!(
+        !verdict(&list, "baseline error / RBR error")["detail"]
+            .as_str()
+            .unwrap()
+            .contains("without backlash")
+    );
+}
+
+#[test]
 fn bad_faults_are_refused_with_exit_2() {
     for (fault, expect) in [
         ("motor-direction:9", "motors 1 to 4"),

@@ -219,6 +219,7 @@ pub fn verify(
     )?);
     v.verdicts = verdicts(&v, &p);
     restoring_preload(&mut v, &p, progress)?;
+    explain_error_ratio(&mut v, &p, progress)?;
     v.wall_time = start.elapsed().as_secs_f64();
     Ok(v)
 }
@@ -280,6 +281,67 @@ fn restoring_preload(
         }
     }
     v.verdicts[bf].detail += &note;
+    Ok(())
+}
+
+/// Where the error ratio fails: rerun `conventional` with every backlash removed and say
+/// in its detail how much of the conventional drive's error is backlash and how the RBR
+/// drive's error compares with what is left (the RBR drive never opens its backlash, so
+/// its own error is the rest: the drive's compliance under its rotors' and gears' inertia).
+fn explain_error_ratio(
+    v: &mut Verification,
+    p: &Prepared,
+    progress: &dyn Fn(&str),
+) -> Result<(), Divergence> {
+    let Some(t) = &v.tracking else { return Ok(()) };
+    let Some(c) = &t.conventional else {
+        return Ok(());
+    };
+    let Some(er) = v
+        .verdicts
+        .iter()
+        .position(|x| x.name == "baseline error / RBR error")
+    else {
+        return Ok(());
+    };
+    // Only where the RBR drive kept every mesh on its flank (its error is then not
+    // backlash) and the plant has backlash to remove.
+    let kept_contact = v
+        .verdicts
+        .iter()
+        .any(|x| x.name == "backlash-free" && x.holds());
+    if !v.verdicts[er].fails()
+        || !kept_contact
+        || c.stopped.is_some()
+        || p.conditions.faults.backlash_scale == 0.0
+    {
+        return Ok(());
+    }
+    progress("conventional without backlash (why the error ratio fails)");
+    let mut mech = sim::conventional(&p.mech).0;
+    for m in &mut mech.train.meshes {
+        m.backlash = 0.0;
+    }
+    let run = sim::track(
+        &Prepared::like(&mech, p),
+        t.plan.trajectory.clone(),
+        sim::Allocation::Conventional,
+        t.plan.duration,
+    )?;
+    let (with, without, rbr) = (c.max_error, run.max_error, t.reversal.max_error);
+    v.verdicts[er].detail += &format!(
+        "; the conventional drive without backlash: {without:.3e} rad, so backlash makes {:.0} % of its error; the RBR drive's error is {:.2} x that: {}",
+        100.0 * (1.0 - without / with),
+        rbr / without,
+        if rbr > without {
+            "the drive's own compliance under its rotors' and gears' inertia costs more than backlash does"
+        } else {
+            "the RBR drive removes the backlash, but the compliance error both drives share leaves the ratio short"
+        }
+    );
+    if let Some(t) = &mut v.tracking {
+        t.conventional_without_backlash = Some(run);
+    }
     Ok(())
 }
 

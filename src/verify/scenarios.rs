@@ -207,6 +207,9 @@ pub struct Tracking {
     pub failure_time: f64,
     /// `conventional`.
     pub conventional: Option<RunStats>,
+    /// `conventional` with every backlash removed: run where the error ratio fails, to
+    /// say how much of the conventional drive's error is backlash.
+    pub conventional_without_backlash: Option<RunStats>,
     /// Line removed for the conventional baseline (1-based).
     pub removed_line: usize,
     /// Mesh names of the RBR train.
@@ -331,6 +334,7 @@ pub fn tracking(
         failure_baselines,
         failure_time,
         conventional,
+        conventional_without_backlash: None,
         removed_line,
         meshes: p.mech.train.meshes.iter().map(|m| m.name.clone()).collect(),
         conventional_meshes: conv_mech
