@@ -330,13 +330,14 @@ fn explain_error_ratio(
     )?;
     let (with, without, rbr) = (c.max_error, run.max_error, t.reversal.max_error);
     v.verdicts[er].detail += &format!(
-        "; the conventional drive without backlash: {without:.3e} rad, so backlash makes {:.0} % of its error; the RBR drive's error is {:.2} x that: {}",
+        "; the conventional drive without backlash: {without:.3e} rad, so backlash makes {:.0} % of its error, and an RBR drive tracking as well as that would reach {:.2} x; this one's error is {:.2} x that: {}",
         100.0 * (1.0 - without / with),
+        with / without,
         rbr / without,
         if rbr > without {
-            "the drive's own compliance under its rotors' and gears' inertia costs more than backlash does"
+            "its extra line's rotor and gears, through the drive's compliance, add to the error both drives share"
         } else {
-            "the RBR drive removes the backlash, but the compliance error both drives share leaves the ratio short"
+            "it removes the backlash's share, and the error both drives share (the drive's compliance under its rotors' and gears' inertia, which the rigid controller model leaves out) keeps the ratio short"
         }
     );
     if let Some(t) = &mut v.tracking {
