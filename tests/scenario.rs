@@ -155,7 +155,7 @@ fn probes_measure_the_structure_matrix_and_the_acceleration_map() {
 #[test]
 fn the_held_probe_damps_the_drive_against_the_clamped_arm() {
     // The SO-101 held at its joints: the gears then swing against the clamped arm in modes
-    // below the free drive's lowest mesh mode (8.9 Hz against 22.6 Hz), which dampers on the
+    // below the free drive's lowest mesh mode (8.95 Hz against 21.2 Hz), which dampers on the
     // joints alone leave at the meshes' own damping. The hold's dampers on every coordinate
     // decay every mode of the linearized held drive at least 10x faster, and the measured A
     // is within the 1 % the verdict asks. Failure path: the same springs and time, dampers

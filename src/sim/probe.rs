@@ -61,9 +61,9 @@ pub const HOLD_SETTLED: f64 = 1e-4;
 /// the springs' alone; they only make the drive's transients die.
 ///
 /// Held joints turn the drive's motions into modes of the gears against the clamped arm,
-/// some below the free drive's lowest mesh mode (on the SO-101: 8.9 Hz against 22.6 Hz)
-/// and, with the meshes' light damping, barely damped (0.02 of critical): a damper on the
-/// joints alone does not reach them. Dampers `alpha M_ii` on every coordinate (M the full
+/// some below the free drive's lowest mesh mode (on the SO-101: 8.95 Hz against 21.2 Hz)
+/// and, even with critical dampers on the joints, damped at 0.007 of critical: dampers on
+/// the joints alone hardly reach them. Dampers `alpha M_ii` on every coordinate (M the full
 /// mass matrix) are near mass-proportional damping, which decays every oscillating mode at
 /// `alpha/2`; too large an `alpha` over-damps the slowest ones instead (their root
 /// `w^2/alpha`), so `alpha` is the one giving the fastest slowest decay of the linearized
