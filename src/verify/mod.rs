@@ -334,7 +334,9 @@ fn explain_error_ratio(
         100.0 * (1.0 - without / with),
         with / without,
         rbr / without,
-        if rbr > without {
+        if rbr > without && !p.conditions.plant.is_ideal() {
+            "its extra line, and the friction of every mesh and bearing its preload keeps loaded, add to the error both drives share"
+        } else if rbr > without {
             "its extra line's rotor and gears, through the drive's compliance, add to the error both drives share"
         } else {
             "it removes the backlash's share, and the error both drives share (the drive's compliance under its rotors' and gears' inertia, which the rigid controller model leaves out) keeps the ratio short"
