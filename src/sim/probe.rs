@@ -100,28 +100,11 @@ impl Hold {
                 .collect()
         };
         let decay = |alpha: f64| drive.slowest_decay(mech, q0, &stiffness, &damping(alpha));
-        // Golden-section search on ln(alpha / w) over [-3, 2]: the slowest decay rises as
-        // alpha/2 and then falls as w_min^2/alpha, one maximum.
-        let (mut lo, mut hi) = (-3.0_f64, 2.0_f64);
-        let r = (5.0_f64.sqrt() - 1.0) / 2.0;
-        let (mut a, mut b) = (hi - r * (hi - lo), lo + r * (hi - lo));
-        let (mut fa, mut fb) = (decay(w * a.exp()), decay(w * b.exp()));
-        while hi - lo > 0.02 {
-            if fa >= fb {
-                (hi, b, fb) = (b, a, fa);
-                a = hi - r * (hi - lo);
-                fa = decay(w * a.exp());
-            } else {
-                (lo, a, fa) = (a, b, fb);
-                b = lo + r * (hi - lo);
-                fb = decay(w * b.exp());
-            }
-        }
-        let (alpha, decay) = if fa >= fb {
-            (w * a.exp(), fa)
-        } else {
-            (w * b.exp(), fb)
-        };
+        // On ln(alpha / w) over [-3, 2]: the slowest decay rises as alpha/2 and then falls
+        // as w_min^2/alpha, one maximum.
+        let (ln_alpha, decay) =
+            crate::train::matching::golden_section(&|x| decay(w * x.exp()), -3.0, 2.0, 0.02);
+        let alpha = w * ln_alpha.exp();
         Hold {
             stiffness,
             damping: damping(alpha),

@@ -302,30 +302,35 @@ fn maximize(
     } else {
         0.0
     };
-    let (mut lo, mut hi) = (
+    let (lo, hi) = (
         (grid[i] - step).max(bounds.0),
         (grid[i] + step).min(bounds.1),
     );
+    let (x, u) = golden_section(&g, lo, hi, TOLERANCE);
+    if u > best.1 {
+        best = (x, u);
+    }
+    (best, values)
+}
+
+/// Golden-section search for the largest `f` on `[lo, hi]` (one maximum inside), down to a
+/// bracket `tol` wide. Returns the better of the last two points (x, f(x)); the first on a tie.
+pub fn golden_section(f: &dyn Fn(f64) -> f64, mut lo: f64, mut hi: f64, tol: f64) -> (f64, f64) {
     let phi = (5f64.sqrt() - 1.0) / 2.0;
     let (mut x1, mut x2) = (hi - phi * (hi - lo), lo + phi * (hi - lo));
-    let (mut f1, mut f2) = (g(x1), g(x2));
-    while hi - lo > TOLERANCE {
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    while hi - lo > tol {
         if f1 >= f2 {
             (hi, x2, f2) = (x2, x1, f1);
             x1 = hi - phi * (hi - lo);
-            f1 = g(x1);
+            f1 = f(x1);
         } else {
             (lo, x1, f1) = (x1, x2, f2);
             x2 = lo + phi * (hi - lo);
-            f2 = g(x2);
+            f2 = f(x2);
         }
     }
-    for (x, u) in [(x1, f1), (x2, f2)] {
-        if u > best.1 {
-            best = (x, u);
-        }
-    }
-    (best, values)
+    if f1 >= f2 { (x1, f1) } else { (x2, f2) }
 }
 
 /// Find the first-stage ratios that maximize the laid-out train's usable capacity: one
