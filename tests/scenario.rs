@@ -255,6 +255,18 @@ fn the_reversal_plan_says_when_the_motors_cannot_hold_the_arm() {
             && why.contains("share of the null vector is 0.0024"),
         "{why}"
     );
+    // Its accel probes start from rest and see the arm fall: they measure no usable
+    // capacity (the capacity verdict reports such an alternative unmeasured).
+    let probes = verify::accel(&weak, None).unwrap();
+    let why = probes.usable().expect_err("a fall measures nothing");
+    assert!(
+        probes.holding.fraction > 1.0 && probes.acceleration_error > 1.0,
+        "holding {}, probe error {}",
+        probes.holding.fraction,
+        probes.acceleration_error
+    );
+    assert!(why.contains("saw the arm fall"), "{why}");
     let paper = Prepared::new(&mechanism("chen-yao-3dof"), &Conditions::default());
     assert!(verify::reversal_plan(&paper).shortfall.is_none());
+    assert!(verify::accel(&paper, None).unwrap().usable().is_ok());
 }

@@ -254,4 +254,30 @@ fn capacity_fails_when_a_design_the_match_did_not_choose_is_better() {
         "{}",
         v.detail
     );
+    // Nor is what the probes fit when the motors cannot hold the arm (holding above 1 of
+    // a limit): the probes start from a fall, and a design that falls fails however large
+    // the fitted capacity.
+    let mut fell = probes(5171.0, 2000.0);
+    fell.holding.fraction = 1.52;
+    fell.usable_theory = -16.2;
+    let why = fell.usable().expect_err("nothing measured");
+    assert!(
+        why.contains("cannot hold the arm at rest: holding takes 1.52 of a limit")
+            && why.contains("(usable capacity in theory -16.2 rad/s^2)")
+            && why.contains("saw the arm fall"),
+        "{why}"
+    );
+    let v = capacity_verdict(&fell, &alternatives);
+    assert!(
+        v.fails() && v.figure == 0.0 && v.detail.contains("saw the arm fall"),
+        "{}",
+        v.detail
+    );
+    assert!(probes(0.0, 2000.0).usable().is_ok());
+    // A flat set of reachable accelerations (G rank-deficient) reaches none in some
+    // direction: zero, not "0.0 short".
+    assert_eq!(
+        rbr::train::matching::usable_text(0.0),
+        "none (the accelerations span fewer than every direction)"
+    );
 }

@@ -261,10 +261,12 @@ pub fn rescaled_design(d: &Design, scales: &[f64]) -> Design {
     s
 }
 
-/// A usable capacity as text: rad/s^2, or what a negative value means.
+/// A usable capacity as text: rad/s^2, or what zero or a negative value means.
 pub fn usable_text(u: f64) -> String {
     if u > 0.0 {
         format!("{u:.1} rad/s^2")
+    } else if u == 0.0 {
+        "none (the accelerations span fewer than every direction)".into()
     } else {
         format!(
             "none (the motors cannot hold the arm: {:.1} rad/s^2 short)",

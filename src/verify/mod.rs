@@ -60,8 +60,8 @@ pub struct Alternative {
     /// What it is: `rotor-only match`, `line 2 ratio x1.3`, `next structure <label>`.
     pub design: String,
     /// Measured usable capacity ([`usable`](crate::train::matching::usable) of the
-    /// measured G), rad/s^2; None if its train could not be laid out or its probe
-    /// stopped (`note` says why).
+    /// measured G), rad/s^2; None if its train could not be laid out, its probe stopped
+    /// or measured nothing ([`Probes::usable`]; `note` says why).
     pub measured: Option<f64>,
     /// Theoretical usable capacity of its laid-out train, rad/s^2.
     pub theory: Option<f64>,
@@ -224,6 +224,23 @@ pub fn verify(
     Ok(v)
 }
 
+/// What backlash makes of the conventional drive's largest error, from that error with
+/// and without backlash (rad). Removing it may also leave the error larger (the other
+/// errors no longer partly cancel it): then it makes none.
+fn backlash_share(with: f64, without: f64) -> String {
+    if without < with {
+        format!(
+            "so backlash makes {:.0} % of its error",
+            100.0 * (1.0 - without / with)
+        )
+    } else {
+        format!(
+            "{:.0} % more than with it: backlash makes none of its error",
+            100.0 * (without / with - 1.0)
+        )
+    }
+}
+
 /// Preload fractions (of each motor's limit) tried when backlash-free fails on a
 /// non-ideal plant, up to the largest a model may ask for (`motors.preload_fraction` <= 0.10).
 const PRELOAD_STEPS: [f64; 2] = [0.075, 0.1];
@@ -330,8 +347,8 @@ fn explain_error_ratio(
     )?;
     let (with, without, rbr) = (c.max_error, run.max_error, t.reversal.max_error);
     v.verdicts[er].detail += &format!(
-        "; the conventional drive without backlash: {without:.3e} rad, so backlash makes {:.0} % of its error, and an RBR drive tracking as well as that would reach {:.2} x; this one's error is {:.2} x that: {}",
-        100.0 * (1.0 - without / with),
+        "; the conventional drive without backlash: {without:.3e} rad, {}, and an RBR drive tracking as well as that would reach {:.2} x; this one's error is {:.2} x that: {}",
+        backlash_share(with, without),
         with / without,
         rbr / without,
         if rbr > without && !p.conditions.plant.is_ideal() {
@@ -397,21 +414,17 @@ fn alternatives(
         let mech = d.and_then(|d| Mechanism::from_design(model, &d).map_err(|e| e.message));
         out.push(match mech {
             Ok(m) => match accel(&Prepared::like(&m, p), None) {
-                // A probe that ran but gave no finite accelerations measured nothing.
-                Ok(probes) if !probes.usable_measured.is_finite() => Alternative {
-                    design: name,
-                    measured: None,
-                    theory: None,
-                    holding: Some(probes.holding.fraction),
-                    note: "its accel probes gave no finite accelerations".into(),
-                },
-                Ok(probes) => Alternative {
-                    design: name,
-                    measured: Some(probes.usable_measured),
-                    theory: Some(probes.usable_theory),
-                    holding: Some(probes.holding.fraction),
-                    note: String::new(),
-                },
+                // A probe that ran may still have measured nothing (see `Probes::usable`).
+                Ok(probes) => {
+                    let usable = probes.usable();
+                    Alternative {
+                        design: name,
+                        measured: usable.as_ref().ok().copied(),
+                        theory: Some(probes.usable_theory),
+                        holding: Some(probes.holding.fraction),
+                        note: usable.err().unwrap_or_default(),
+                    }
+                }
                 // An alternative whose probe diverges is not measured (an interruption
                 // still stops everything).
                 Err(d) if !d.is_interrupt() => Alternative {
@@ -528,5 +541,20 @@ impl Verification {
     /// Whether no verdict fails (each holds or is not applicable).
     pub fn passed(&self) -> bool {
         !self.verdicts.iter().any(|v| v.fails())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn backlash_makes_none_of_an_error_its_removal_does_not_lower() {
+        assert_eq!(
+            super::backlash_share(2.0e-3, 5.0e-4),
+            "so backlash makes 75 % of its error"
+        );
+        assert_eq!(
+            super::backlash_share(6.538e-1, 6.770e-1),
+            "4 % more than with it: backlash makes none of its error"
+        );
     }
 }

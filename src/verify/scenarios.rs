@@ -437,6 +437,25 @@ pub struct Probes {
     pub timing: Vec<sim::RunTiming>,
 }
 
+impl Probes {
+    /// The usable capacity the probes measured, rad/s^2 (negative: the drive cannot hold
+    /// the arm), or why they measured none. A free probe starts from rest with the motors
+    /// holding the arm; where they cannot (holding above 1 of a limit) the arm falls, and
+    /// what the probe fits is the fall, not the drive's response to its torque.
+    pub fn usable(&self) -> Result<f64, String> {
+        if self.holding.fraction > 1.0 {
+            Err(format!(
+                "its motors cannot hold the arm at rest: holding takes {:.2} of a limit (usable capacity in theory {:.1} rad/s^2); started from rest, its accel probes saw the arm fall ({:.0} x off M_tot^-1 A xi)",
+                self.holding.fraction, self.usable_theory, self.acceleration_error
+            ))
+        } else if !self.usable_measured.is_finite() {
+            Err("its accel probes gave no finite accelerations".into())
+        } else {
+            Ok(self.usable_measured)
+        }
+    }
+}
+
 fn probes_from(mech: &Mechanism, probes: &[sim::Probe]) -> Probes {
     let theory = crate::train::matching::capacity_map(mech);
     let n = mech.arm.dof();

@@ -524,10 +524,10 @@ pub fn capacity(a: &Probes, alternatives: &[Alternative]) -> Verdict {
         .copied()
         .max_by(|x, y| x.1.total_cmp(&y.1))
         .unwrap_or(("-", f64::NAN));
-    let ratio = if a.usable_measured > 0.0 {
-        a.usable_measured / best
-    } else {
-        0.0
+    let own = a.usable();
+    let ratio = match own {
+        Ok(u) if u > 0.0 => u / best,
+        _ => 0.0,
     };
     let list = alternatives
         .iter()
@@ -549,7 +549,10 @@ pub fn capacity(a: &Probes, alternatives: &[Alternative]) -> Verdict {
         format!(
             "measured usable capacity of the design / best of {} designs the match did not choose ({best_name}): {} against {best:.1} rad/s^2 (theory {}; the acceleration reached in every direction from rest, gravity held, every motor between its preload and its limit; the unit-ball capacity sigma_min(G) {:.1} measured, {:.1} theory, rad/s^2 per N m; holding the arm at rest takes {:.2} of a limit); {list}",
             measured.len(),
-            crate::train::matching::usable_text(a.usable_measured),
+            match &own {
+                Ok(u) => crate::train::matching::usable_text(*u),
+                Err(why) => format!("none ({why})"),
+            },
             crate::train::matching::usable_text(a.usable_theory),
             a.capacity_measured,
             a.capacity_theory,
