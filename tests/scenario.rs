@@ -180,17 +180,28 @@ fn the_held_probe_damps_the_drive_against_the_clamped_arm() {
             .collect(),
         ..hold.clone()
     };
-    let joints_only_decay = drive.slowest_decay(
+    let slowest = drive.slowest_mode(
         &mech,
         &mech.posture,
         &joints_only.stiffness,
         &joints_only.damping,
     );
+    let joints_only_decay = slowest.decay;
+    let zeta = slowest.decay
+        / slowest
+            .decay
+            .hypot(2.0 * std::f64::consts::PI * slowest.frequency);
     eprintln!(
-        "slowest decay: hold {:.2} /s, joints-only dampers {:.2} /s",
-        hold.decay, joints_only_decay
+        "slowest decay: hold {:.2} /s, joints-only dampers {:.2} /s ({:.2} Hz, {:.4} of critical; free lowest mesh mode {:.2} Hz)",
+        hold.decay, joints_only_decay, slowest.frequency, zeta, p.modes.lowest
     );
     assert!(hold.decay > 10.0 * joints_only_decay, "{hold:?}");
+    // The mode those dampers leave: a gear mode against the clamped arm, below the free
+    // drive's lowest mesh mode, under 1 % of critical.
+    assert!(
+        slowest.frequency > 0.0 && slowest.frequency < p.modes.lowest && zeta < 0.01,
+        "{slowest:?}"
+    );
     let s = verify::structure(&p, &design.a(), None).unwrap();
     eprintln!("deviation {:.3e}", s.deviation);
     assert!(s.deviation < 0.01, "{s:?}");

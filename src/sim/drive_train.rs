@@ -34,6 +34,15 @@ pub struct DriveTrain {
     n: usize,
 }
 
+/// A mode of a linearized, damped drive ([`DriveTrain::slowest_mode`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlowestMode {
+    /// Decay rate `-Re s`, 1/s.
+    pub decay: f64,
+    /// Damped frequency `|Im s| / 2 pi`, Hz (zero for a mode that does not oscillate).
+    pub frequency: f64,
+}
+
 impl DriveTrain {
     /// Force elements for the mechanism, the reference state being the generalized
     /// positions `p0` (every mesh centred in its backlash band there).
@@ -269,11 +278,8 @@ impl DriveTrain {
         c
     }
 
-    /// Slowest decay rate (1/s) of the drive linearized at joint angles q, every mesh in
-    /// contact, with springs `stiffness` (N m/rad) on the first coordinates (the joints)
-    /// and dampers `damping` (N m s/rad) on every generalized coordinate added: the least
-    /// `-Re s` over the roots of `det(M s^2 + C s + K) = 0`. Zero where a motion is left
-    /// free or undamped.
+    /// Slowest decay rate (1/s) of the drive linearized at joint angles q: that of
+    /// [`Self::slowest_mode`].
     pub fn slowest_decay(
         &self,
         mech: &Mechanism,
@@ -281,6 +287,21 @@ impl DriveTrain {
         stiffness: &[f64],
         damping: &[f64],
     ) -> f64 {
+        self.slowest_mode(mech, q, stiffness, damping).decay
+    }
+
+    /// The slowest-decaying mode of the drive linearized at joint angles q, every mesh in
+    /// contact, with springs `stiffness` (N m/rad) on the first coordinates (the joints)
+    /// and dampers `damping` (N m s/rad) on every generalized coordinate added: the root s
+    /// of `det(M s^2 + C s + K) = 0` with the least `-Re s`. Its decay is zero where a
+    /// motion is left free or undamped.
+    pub fn slowest_mode(
+        &self,
+        mech: &Mechanism,
+        q: &[f64],
+        stiffness: &[f64],
+        damping: &[f64],
+    ) -> SlowestMode {
         let m = full_mass_matrix(mech, q);
         let size = m.nrows();
         let mut k = self.stiffness_matrix(size);
@@ -304,12 +325,16 @@ impl DriveTrain {
         state
             .view_mut((size, size), (size, size))
             .copy_from(&(-&m_inv * c));
-        state
+        let slowest = state
             .complex_eigenvalues()
             .iter()
-            .map(|s| -s.re)
-            .fold(f64::INFINITY, f64::min)
-            .max(0.0)
+            .copied()
+            .min_by(|a, b| (-a.re).total_cmp(&-b.re))
+            .expect("a drive has coordinates");
+        SlowestMode {
+            decay: (-slowest.re).max(0.0),
+            frequency: slowest.im.abs() / (2.0 * std::f64::consts::PI),
+        }
     }
 
     /// Natural frequencies (rad/s, ascending) of the drive with every mesh in contact at

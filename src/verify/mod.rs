@@ -31,7 +31,7 @@ pub use scenarios::{
     tracking,
 };
 use serde::Serialize;
-use verdicts::verdicts;
+use verdicts::{BACKLASH_FREE, ERROR_RATIO, Kind, verdicts};
 pub use verdicts::{
     MeshNames, NAMES, REVERSALS_REQUIRED, State, Verdict, acceleration as acceleration_verdict,
     backlash_free, capacity as capacity_verdict, error_ratio, fail_safe,
@@ -253,7 +253,7 @@ fn restoring_preload(
     progress: &dyn Fn(&str),
 ) -> Result<(), Divergence> {
     let Some(t) = &v.tracking else { return Ok(()) };
-    let Some(bf) = v.verdicts.iter().position(|x| x.name == "backlash-free") else {
+    let Some(bf) = v.position(&BACKLASH_FREE) else {
         return Ok(());
     };
     if p.conditions.plant.is_ideal() || !v.verdicts[bf].fails() {
@@ -314,19 +314,14 @@ fn explain_error_ratio(
     let Some(c) = &t.conventional else {
         return Ok(());
     };
-    let Some(er) = v
-        .verdicts
-        .iter()
-        .position(|x| x.name == "baseline error / RBR error")
-    else {
+    let Some(er) = v.position(&ERROR_RATIO) else {
         return Ok(());
     };
     // Only where the RBR drive kept every mesh on its flank (its error is then not
     // backlash) and the plant has backlash to remove.
     let kept_contact = v
-        .verdicts
-        .iter()
-        .any(|x| x.name == "backlash-free" && x.holds());
+        .position(&BACKLASH_FREE)
+        .is_some_and(|bf| v.verdicts[bf].holds());
     if !v.verdicts[er].fails()
         || !kept_contact
         || c.stopped.is_some()
@@ -505,6 +500,11 @@ fn describe(p: &Prepared) -> String {
 }
 
 impl Verification {
+    /// Where the verdict of this kind is in `verdicts`, if it was drawn.
+    fn position(&self, kind: &Kind) -> Option<usize> {
+        self.verdicts.iter().position(|x| x.name == kind.name)
+    }
+
     /// The prepared mechanism's facts, no scenario run yet.
     fn new(p: &Prepared) -> Verification {
         let mech = &p.mech;

@@ -427,7 +427,8 @@ pub struct Probes {
     /// How the motors hold the arm at rest at the design posture (the probes' start).
     pub holding: crate::train::matching::Holding,
     /// Usable capacity ([`usable`](crate::train::matching::usable)) of the measured G,
-    /// rad/s^2 (negative: the motors cannot hold the arm).
+    /// rad/s^2 (negative: the motors cannot hold the arm). Whether the probes measured
+    /// anything at all is [`Probes::usable`]'s to say: read it through that.
     pub usable_measured: f64,
     /// Same of the theoretical capacity.
     pub usable_theory: f64,

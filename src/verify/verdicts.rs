@@ -84,7 +84,7 @@ pub struct Kind {
     pub runs: &'static [&'static str],
 }
 
-const BACKLASH_FREE: Kind = Kind {
+pub(super) const BACKLASH_FREE: Kind = Kind {
     name: "backlash-free",
     unit: "events",
     runs: &["reversal"],
@@ -94,7 +94,7 @@ const BASELINE_LOSES_CONTACT: Kind = Kind {
     unit: "meshes",
     runs: &["conventional"],
 };
-const ERROR_RATIO: Kind = Kind {
+pub(super) const ERROR_RATIO: Kind = Kind {
     name: "baseline error / RBR error",
     unit: "×",
     runs: &["reversal", "conventional"],
