@@ -281,3 +281,41 @@ fn the_reversal_plan_says_when_the_motors_cannot_hold_the_arm() {
     assert!(verify::reversal_plan(&paper).shortfall.is_none());
     assert!(verify::accel(&paper, None).unwrap().usable().is_ok());
 }
+
+#[test]
+fn an_injected_backlash_scale_reaches_the_conventional_drive_once() {
+    // `--inject backlash:2` doubles every backlash of the plant, the conventional drives'
+    // (derived from the plant) included: its conventional run is the one of the same
+    // mechanism with every backlash doubled by hand and no fault. Applied twice (the
+    // derived drive prepared again as a designed one), its backlash would be 4x.
+    let mech = mechanism("double-pendulum");
+    let faults = sim::Faults {
+        backlash_scale: 2.0,
+        ..sim::Faults::default()
+    };
+    let injected = Prepared::new(
+        &mech,
+        &Conditions {
+            faults,
+            ..Conditions::default()
+        },
+    );
+    let mut doubled = mech.clone();
+    for m in &mut doubled.train.meshes {
+        m.backlash *= 2.0;
+    }
+    let by_hand = Prepared::new(&doubled, &Conditions::default());
+    let run = |p: &Prepared| verify::tracking(p, false, true, &no_progress, None).unwrap();
+    let (a, b) = (run(&injected), run(&by_hand));
+    let (ca, cb) = (a.conventional.unwrap(), b.conventional.unwrap());
+    eprintln!(
+        "conventional largest error: injected {:.6e}, by hand {:.6e} rad",
+        ca.max_error, cb.max_error
+    );
+    assert!(
+        (ca.max_error - cb.max_error).abs() <= 1e-9 * cb.max_error,
+        "{ca:?} vs {cb:?}"
+    );
+    assert_eq!(ca.contact_losses, cb.contact_losses);
+    assert_eq!(a.reversal.max_error, b.reversal.max_error);
+}

@@ -220,16 +220,22 @@ impl Prepared {
         }
     }
 
-    /// Prepare a mechanism with the conditions and time step of `reference` (for
-    /// comparisons on equal terms).
+    /// Prepare a designed mechanism (faults not yet applied) with the conditions and time
+    /// step of `reference` (for comparisons on equal terms).
     pub fn like(mech: &Mechanism, reference: &Prepared) -> Prepared {
-        let mech = reference.conditions.faults.plant_of(mech);
+        reference.derived(reference.conditions.faults.plant_of(mech))
+    }
+
+    /// Prepare a mechanism derived from this one's plant (`self.mech`, faults already
+    /// applied: its conventional drive, a line removed, backlash removed) with the same
+    /// conditions and time step. The faults are not applied again.
+    pub fn derived(&self, mech: Mechanism) -> Prepared {
         Prepared {
             modes: mesh_modes(&mech),
             mech,
-            dt: reference.dt,
-            step: reference.step.clone(),
-            conditions: reference.conditions.clone(),
+            dt: self.dt,
+            step: self.step.clone(),
+            conditions: self.conditions.clone(),
         }
     }
 }

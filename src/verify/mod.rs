@@ -335,7 +335,7 @@ fn explain_error_ratio(
         m.backlash = 0.0;
     }
     let run = sim::track(
-        &Prepared::like(&mech, p),
+        &p.derived(mech),
         t.plan.trajectory.clone(),
         sim::Allocation::Conventional,
         t.plan.duration,

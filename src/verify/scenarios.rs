@@ -252,9 +252,8 @@ pub fn tracking(
     // The conventional drive without motor k's line, its statistics over the whole run and
     // from half-way (the failures' window); the baseline's run is logged.
     let conventional_run = |k: usize, logs: Option<&LogBook>| {
-        let m = sim::without_motor(&p.mech, k);
-        let pc = Prepared::like(&m, p);
-        logged(logs, "conventional", &m, |observer| {
+        let pc = p.derived(sim::without_motor(&p.mech, k));
+        logged(logs, "conventional", &pc.mech, |observer| {
             let mut tracker = Tracker::new(&pc, traj.clone(), Allocation::Conventional);
             let mut first = tracker.stats();
             first.stopped =
