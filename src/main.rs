@@ -79,6 +79,14 @@ enum Command {
         #[command(flatten)]
         logs: LogArgs,
     },
+    /// Print the JSON Schema of an output: `verify` (`rbr verify --json`, also `rbr
+    /// simulate --json`) or `design` (`rbr design --json`). The schemas are generated from
+    /// the output types; docs/schema/ holds them as committed.
+    Schema {
+        /// Which output.
+        #[arg(value_enum)]
+        output: SchemaOutput,
+    },
     /// Simulate one scenario on an emitted mechanism (a directory from `rbr design -o`, or
     /// its mechanism.urdf) and print what it measured and the verdicts it supports.
     Simulate {
@@ -99,6 +107,15 @@ enum Command {
         #[command(flatten)]
         logs: LogArgs,
     },
+}
+
+/// The outputs `rbr schema` describes.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum SchemaOutput {
+    /// `rbr verify --json` and `rbr simulate --json`.
+    Verify,
+    /// `rbr design --json`.
+    Design,
 }
 
 /// The plant profiles `--plant` offers.
@@ -238,10 +255,43 @@ fn default_model() -> Result<PathBuf, InputError> {
         })
 }
 
-/// Progress lines on stderr with the wall time since the start.
-fn progress() -> impl Fn(&str) {
+/// Run `work` with its progress shown on stderr: every phase as a line with the wall time
+/// since the start and, on a terminal, below them a bar of the simulation's time steps
+/// taken against those planned so far (`sim::progress`: each scenario plans its runs when
+/// it starts them), with the time left at the rate so far. Off a terminal (CI logs), the
+/// lines alone.
+fn with_progress<T>(work: impl FnOnce(&dyn Fn(&str)) -> T) -> T {
+    use std::io::IsTerminal;
     let start = std::time::Instant::now();
-    move |line: &str| eprintln!("[{:6.1} s] {line}", start.elapsed().as_secs_f64())
+    let stamp = move |line: &str| format!("[{:6.1} s] {line}", start.elapsed().as_secs_f64());
+    if !std::io::stderr().is_terminal() {
+        return work(&|line| eprintln!("{}", stamp(line)));
+    }
+    let bar = indicatif::ProgressBar::new(1).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed:>4} [{bar:30}] {percent:>3} % of the steps planned, {eta} left: {wide_msg}",
+        )
+        .expect("a valid template")
+        .progress_chars("=> "),
+    );
+    let finished = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            while !finished.load(std::sync::atomic::Ordering::Relaxed) {
+                let (taken, planned) = rbr::sim::progress::steps();
+                bar.set_length(planned.max(1));
+                bar.set_position(taken.min(planned));
+                std::thread::sleep(std::time::Duration::from_millis(100));
+            }
+        });
+        let out = work(&|line| {
+            bar.println(stamp(line));
+            bar.set_message(line.to_string());
+        });
+        finished.store(true, std::sync::atomic::Ordering::Relaxed);
+        bar.finish_and_clear();
+        out
+    })
 }
 
 /// Close the logs, print the verification (or why it stopped) and turn failing verdicts
@@ -278,7 +328,7 @@ fn finish(
         let failed: Vec<&str> = v
             .verdicts
             .iter()
-            .filter(|x| x.fails())
+            .filter(|x| x.required && x.fails())
             .map(|x| x.name.as_str())
             .collect();
         Err(Failure::Verdict(format!(
@@ -311,6 +361,7 @@ fn run(command: Command) -> Result<(), Failure> {
                 None => default_model()?,
             };
             let m = load_model(&path)?;
+            let policy = rbr::verify::Policy::from_section(&m.verify, &m.path)?;
             let faults = rbr::cli::inject::faults(&inject, m.dof() + 1)?;
             // --plant, else the model's [plant], else the ideal plant.
             let plant = plant.map_or_else(
@@ -319,7 +370,9 @@ fn run(command: Command) -> Result<(), Failure> {
             );
             let d = design::design(&m)?;
             let book = logs.book(&m.name)?;
-            let v = rbr::verify::verify(&m, &d, &faults, &plant, &progress(), book.as_ref());
+            let v = with_progress(|progress| {
+                rbr::verify::verify(&m, &d, &faults, &plant, &policy, progress, book.as_ref())
+            });
             let v = match v {
                 Err(rbr::verify::VerifyError::Input(e)) => return Err(Failure::Input(e)),
                 Err(rbr::verify::VerifyError::Divergence(d)) => Err(format!("{d}")),
@@ -343,16 +396,26 @@ fn run(command: Command) -> Result<(), Failure> {
             let mech = rbr::train::mechanism::load(&file)?;
             let faults = rbr::cli::inject::faults(&inject, mech.train.motors.len())?;
             let book = logs.book(&mech.name)?;
-            let v = rbr::verify::simulate(
-                &mech,
-                scenario,
-                &faults,
-                &plant.plant(),
-                &progress(),
-                book.as_ref(),
-            )
+            let v = with_progress(|progress| {
+                rbr::verify::simulate(
+                    &mech,
+                    scenario,
+                    &faults,
+                    &plant.plant(),
+                    &rbr::verify::Policy::default(),
+                    progress,
+                    book.as_ref(),
+                )
+            })
             .map_err(|d| d.to_string());
             finish(v, book, json)
+        }
+        Command::Schema { output } => {
+            print_json(&match output {
+                SchemaOutput::Verify => schemars::schema_for!(rbr::verify::Verification),
+                SchemaOutput::Design => schemars::schema_for!(rbr::design::Design),
+            });
+            Ok(())
         }
         Command::Structures {
             dof,

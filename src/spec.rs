@@ -12,7 +12,7 @@ pub const STANDARD_MODULES: [f64; 11] = [
 ];
 
 /// Choices for laying out gear trains (model file `[gears]`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GearSettings {
     /// Modules to choose from, m (default: ISO 54 series 1, 0.5 to 5 mm).
@@ -76,7 +76,7 @@ impl Default for GearSettings {
 }
 
 /// Limits of the search.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ToothLimits {
     /// Fewest teeth on any gear (default 12).
@@ -127,7 +127,7 @@ pub struct MotorRating {
 }
 
 /// The plant profile of every run (the controller is the same; it is not told).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Plant {
     /// Mesh loss: each mesh's sliding friction takes this fraction of the power it carries
     /// (a Coulomb torque `loss/2 |F| r` on each of its gears against its rotation).

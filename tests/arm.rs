@@ -133,14 +133,14 @@ fn inertia_fit_reaches_a_target() {
     assert!((m[(0, 1)] - target[(0, 1)]).abs() < 1e-12);
 }
 
-fn write(dir: &tempfile::TempDir, name: &str, text: &str) -> std::path::PathBuf {
+fn write(dir: &common::TempDir, name: &str, text: &str) -> std::path::PathBuf {
     let p = dir.path().join(name);
     std::fs::write(&p, text).unwrap();
     p
 }
 
 fn urdf_error(text: &str) -> String {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let path = write(&dir, "arm.urdf", text);
     let e = arm::load_urdf(&path).unwrap_err().to_string();
     assert!(e.contains("arm.urdf"), "names the file: {e}");
@@ -193,7 +193,7 @@ fn bad_urdfs_are_rejected_with_the_element_named() {
 
 #[test]
 fn bad_postures_are_rejected() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let urdf = write(&dir, "arm.urdf", &planar_text());
     let base = "name = \"x\"\n[motors]\ninput_inertia = [1e-5, 1e-5, 1e-5]\ndirection = [1, -1, 1]\n[primary]\n";
     let cases = [

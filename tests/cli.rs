@@ -108,8 +108,8 @@ fn design_json_has_the_documented_fields() {
 }
 
 /// Write a model text into a fresh directory; returns (dir guard, path).
-fn model_file(text: &str) -> (tempfile::TempDir, PathBuf) {
-    let dir = tempfile::tempdir().unwrap();
+fn model_file(text: &str) -> (common::TempDir, PathBuf) {
+    let dir = common::tempdir().unwrap();
     let path = dir.path().join("bad.toml");
     std::fs::write(&path, text).unwrap();
     (dir, path)
@@ -342,9 +342,11 @@ fn verdict<'a>(list: &'a [serde_json::Value], name: &str) -> &'a serde_json::Val
         .unwrap_or_else(|| panic!("no verdict {name}"))
 }
 
-/// Exit 0 exactly when no verdict fails.
+/// Exit 0 exactly when no required verdict fails.
 fn exits_by_the_verdicts(o: &Output, list: &[serde_json::Value]) {
-    let failing = list.iter().any(|x| x["state"] == "fails");
+    let failing = list
+        .iter()
+        .any(|x| x["state"] == "fails" && x["required"] == true);
     assert_eq!(
         o.status.code(),
         Some(if failing { 1 } else { 0 }),
@@ -358,7 +360,7 @@ fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
     // The paper's model: every verdict present with its figure; the physics ones hold (no
     // contact lost, the baseline's lost, A and the accelerations within 1 %); the exit status
     // follows the verdicts; the logs of every scenario's runs are left behind.
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let logs = dir.path().join("logs");
     let o = rbr(&[
         "verify",
@@ -511,7 +513,7 @@ fn bad_faults_are_refused_with_exit_2() {
 
 #[test]
 fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let out = common::paper_mechanism(dir.path());
     let o = rbr(&[
         "simulate",
@@ -548,7 +550,7 @@ fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
 
 #[test]
 fn simulate_rejects_bad_mechanism_files_with_exit_2() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let out = dir.path().join("paper");
     assert!(
         rbr(&["design", PAPER_URDF_MODEL, "-o", out.to_str().unwrap()])
@@ -598,7 +600,7 @@ fn the_realistic_plant_changes_the_runs_and_is_reported() {
     // The same mechanism and trajectory on the ideal and the realistic plant: friction,
     // encoders, latency and a 5 % heavier plant must make the tracking error larger, and
     // the report states the profile.
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let out = common::paper_mechanism(dir.path());
     let run = |plant: &str| {
         let o = rbr(&[
@@ -669,5 +671,154 @@ fn a_closed_pipe_ends_rbr_quietly() {
         out.status.success() || out.status.signal() == Some(libc::SIGPIPE),
         "{:?}",
         out.status
+    );
+}
+
+/// The paper's model (with its URDF) plus `extra`, written into a fresh directory.
+fn paper_urdf_model_with(extra: &str) -> (common::TempDir, PathBuf) {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/arms/chen-yao-3dof.urdf");
+    let text = std::fs::read_to_string(PAPER_URDF_MODEL)
+        .unwrap()
+        .replace("\"../arms/chen-yao-3dof.urdf\"", &format!("{urdf:?}"));
+    model_file(&format!("{text}\n{extra}\n"))
+}
+
+#[test]
+fn a_bad_verify_policy_exits_2_naming_the_field_before_any_run() {
+    for (policy, needles) in [
+        (
+            "[verify]\nrequire = [\"backlash-free\", \"speed\"]",
+            &["verify.require[1]", "unknown verdict `speed`", "fail-safe"][..],
+        ),
+        (
+            "[verify]\nreport = [\"fail-safe\", \"fail-safe\"]",
+            &["verify.report[1]", "listed twice"],
+        ),
+        (
+            "[verify]\nrequire = [\"capacity\"]\nreport = [\"capacity\"]",
+            &["verify.report", "both required and reported"],
+        ),
+        (
+            "[verify]\nbound = { fail-safe = \"3 %\" }",
+            &["verify.bound.fail-safe", "a ratio", "the unit `%`"],
+        ),
+        (
+            "[verify]\nbound = { structure-matrix = \"2 x\" }",
+            &["verify.bound.structure-matrix", "a deviation in %"],
+        ),
+        (
+            "[verify]\nbound = { acceleration = 0.02 }",
+            &["verify.bound.acceleration", "with its unit", "\"1 %\""],
+        ),
+        (
+            "[verify]\nbound = { backlash-free = \"1 x\" }",
+            &["verify.bound.backlash-free", "the claim itself", "report"],
+        ),
+        (
+            "[verify]\nbound = { error-ratio = \"-2 x\" }",
+            &["verify.bound.error-ratio", "positive"],
+        ),
+        (
+            "[verify]\nbound = { speed = \"2 x\" }",
+            &["verify.bound.speed", "unknown verdict"],
+        ),
+        ("[verify]\ngate = [\"fail-safe\"]", &["gate"]),
+    ] {
+        let (dir, path) = paper_urdf_model_with(policy);
+        let logs = dir.path().join("logs");
+        let o = rbr(&[
+            "verify",
+            path.to_str().unwrap(),
+            "--log-dir",
+            logs.to_str().unwrap(),
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{policy}: {err}");
+        assert!(err.contains(path.to_str().unwrap()), "names the file: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{policy}: `{n}` not in: {err}");
+        }
+        assert!(stdout(&o).is_empty(), "{policy}: {}", stdout(&o));
+        assert!(!logs.exists(), "{policy}: no run, no logs");
+    }
+}
+
+#[test]
+fn a_verify_policy_chooses_what_gates_and_the_bounds() {
+    // Without backlash the baseline cannot lose contact: it fails and the run exits 1 under
+    // the default policy (`negative_controls_make_the_verdicts_fail`). Reported, it is shown
+    // failing and no longer gates; the error ratio and fail-safe, which fail at their
+    // default bounds here (the error is no longer backlash), hold at bounds that any
+    // finite, positive figure meets in one direction: 1e-6 x and 1e6 x.
+    let loose = "[verify]\nreport = [\"baseline\"]\n\
+                 bound = { error-ratio = \"1e-6 ×\", fail-safe = \"1e6 x\", structure-matrix = \"2 %\" }";
+    let (_dir, path) = paper_urdf_model_with(loose);
+    let path = path.to_str().unwrap();
+    let o = rbr(&["verify", path, "--inject", "backlash:0", "--json", "--no-log"]);
+    let list = verdicts(&o);
+    exits_by_the_verdicts(&o, &list);
+    let baseline = verdict(&list, "baseline loses contact");
+    assert_eq!(baseline["state"], "fails", "{baseline}");
+    assert_eq!(baseline["required"], false, "{baseline}");
+    assert_eq!(baseline["id"], "baseline");
+    let ratio = verdict(&list, "baseline error / RBR error");
+    assert_eq!((ratio["bound"].as_f64(), &ratio["state"]), (Some(1e-6), &"holds".into()), "{ratio}");
+    let safe = verdict(&list, "fail-safe");
+    assert_eq!((safe["bound"].as_f64(), &safe["state"]), (Some(1e6), &"holds".into()), "{safe}");
+    assert_eq!(verdict(&list, "structure matrix")["bound"].as_f64(), Some(0.02));
+    for x in &list {
+        assert_eq!(x["required"], x["id"] != "baseline", "{x}");
+    }
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // The same policy gating the baseline: exit 1, and the text table says which gate.
+    let (_dir, strict) = paper_urdf_model_with(
+        "[verify]\nrequire = [\"baseline\"]",
+    );
+    let o = rbr(&["verify", strict.to_str().unwrap(), "--inject", "backlash:0", "--no-log"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let text = stdout(&o);
+    let row = |name: &str| {
+        text.lines()
+            .find(|l| l.starts_with(name))
+            .unwrap_or_else(|| panic!("no row {name} in:\n{text}"))
+            .to_string()
+    };
+    assert!(row("baseline loses contact").ends_with("required"), "{text}");
+    assert!(row("fail-safe").ends_with("reported"), "{text}");
+    assert!(stderr(&o).contains("verdicts failing: baseline loses contact"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("fail-safe"), "a reported verdict does not gate: {}", stderr(&o));
+}
+
+#[test]
+fn progress_is_a_bar_on_a_terminal_and_timestamped_lines_off_it() {
+    let dir = common::tempdir().unwrap();
+    let mech = common::paper_mechanism(dir.path());
+    let mech = mech.to_str().unwrap();
+    let args = ["simulate", mech, "--scenario", "reversal", "--no-log"];
+    // Off a terminal (this test's pipes): each phase as a line with the wall time, no bar.
+    let o = rbr(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let err = stderr(&o);
+    let phases: Vec<&str> = err.lines().filter(|l| l.starts_with('[')).collect();
+    assert!(
+        phases.iter().any(|l| l.contains(" s] reversal: 0.850 s simulated")),
+        "{err}"
+    );
+    assert!(!err.contains("steps planned"), "no bar in a log: {err}");
+    // On a terminal (a pseudo-terminal from util-linux's `script`): the bar as well.
+    let Ok(script) = Command::new("script")
+        .args(["-q", "-e", "-c"])
+        .arg(format!("{RBR} {}", args.join(" ")))
+        .arg("/dev/null")
+        .output()
+    else {
+        eprintln!("no `script` here: skipping the terminal half");
+        return;
+    };
+    let screen = stdout(&script);
+    assert_eq!(script.status.code(), Some(0), "{screen}");
+    assert!(
+        screen.contains("% of the steps planned") && screen.contains(" left: "),
+        "{screen}"
     );
 }

@@ -385,6 +385,7 @@ fn constructive_designs_for_every_admissible_structure_n2_to_n4() {
                 torque_max: None,
                 preload_fraction: 0.05,
                 plant: None,
+                verify: Default::default(),
             };
             tried += 1;
             let d = design::design(&m).unwrap_or_else(|e| panic!("{}: {e}", p.label));

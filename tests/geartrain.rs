@@ -327,7 +327,7 @@ fn standard_python_urdf_parser_reads_the_mechanism() {
         eprintln!("RBR_PYTHON not set: skipping the yourdfpy check (run .ci/run for it)");
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     for name in MODELS {
         let (_, _, mech) = mechanism_of(name);
         let path = dir.path().join(format!("{name}.urdf"));
@@ -372,7 +372,7 @@ fn rbr(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn design_output_directory_is_complete_and_deterministic() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     let model_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/chen-yao-3dof.toml");
     for out in [&a, &b] {
@@ -449,7 +449,7 @@ fn partial_dirs(parent: &Path) -> Vec<PathBuf> {
 
 #[test]
 fn failed_output_leaves_nothing_behind() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let out = dir.path().join("out");
     // A model with M_p only cannot be laid out.
     let mp = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/chen-yao-3dof-mp.toml");

@@ -49,7 +49,7 @@ fn reversal_logs_decode_semantically_with_the_real_tools() {
     // and gear; the joint states at t = 0 are the design posture; no logged mesh state is in
     // its backlash band (RBR); rerun converts the MCAP into Transform3D and Scalars, and
     // rbr's own .rrd verifies and draws every gear.
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let mech_dir = common::paper_mechanism(dir.path());
     let logs = dir.path().join("logs");
     let o = simulate_logged(&mech_dir, "reversal", &logs);
@@ -117,7 +117,7 @@ fn reversal_logs_decode_semantically_with_the_real_tools() {
 
 #[test]
 fn identical_input_gives_byte_identical_mcap() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let mech_dir = common::paper_mechanism(dir.path());
     let mut files = Vec::new();
     for run in ["a", "b"] {
@@ -132,7 +132,7 @@ fn identical_input_gives_byte_identical_mcap() {
 
 #[test]
 fn an_unwritable_log_directory_is_refused_before_simulating() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let mech_dir = common::paper_mechanism(dir.path());
     // A regular file where the log directory should be.
     let blocker = dir.path().join("not-a-dir");
@@ -168,7 +168,7 @@ fn a_diverging_run_leaves_complete_readable_logs() {
         frequency: vec![5.0, 6.0],
         ramp: 0.01,
     };
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let book = LogBook::new(
         &LogConfig {
             dir: dir.path().to_path_buf(),
@@ -210,7 +210,7 @@ fn a_diverging_run_leaves_complete_readable_logs() {
 
 #[test]
 fn ctrl_c_stops_the_run_and_leaves_complete_logs() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let mech_dir = common::paper_mechanism(dir.path());
     let logs = dir.path().join("logs");
     let child = Command::new(env!("CARGO_BIN_EXE_rbr"))
@@ -254,7 +254,9 @@ fn ctrl_c_stops_the_run_and_leaves_complete_logs() {
 #[test]
 fn each_run_log_gets_the_verdicts_drawn_from_that_run() {
     let v = |runs: &[&str]| rbr::verify::Verdict {
+        id: "x".into(),
         name: "x".into(),
+        required: true,
         state: rbr::verify::State::Holds,
         reason: String::new(),
         figure: 0.0,

@@ -540,7 +540,7 @@ fn invalid_link_inertia_is_named_or_repaired() {
 
 #[test]
 fn documented_defaults_hold_with_or_without_their_table() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let urdf = std::fs::read_to_string(root().join("arms/planar-2dof.urdf")).unwrap();
     let bare = model_with(dir.path(), &urdf, "posture = [0.0, 1.0]", 3);
     let m = rbr::model::load(&bare).unwrap();
@@ -610,7 +610,7 @@ fn documented_defaults_hold_with_or_without_their_table() {
 
 #[test]
 fn model_errors_for_the_chain_name_the_model_field() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let t = urdf_text("ur5e");
     let path = model_with(dir.path(), &t, "tip = \"hand\"\nposture = [0, 0, 0]", 4);
     let e = rbr::model::load(&path).unwrap_err().to_string();
@@ -677,7 +677,7 @@ fn pinocchio_reads_every_emitted_mechanism_as_rbr_does() {
         eprintln!("RBR_PYTHON not set: skipping the Pinocchio check (run .ci/run for it)");
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let script = root().join("tests/tools/check_pinocchio.py");
     for name in URDF_MODELS {
         let out = dir.path().join(name);
@@ -745,12 +745,12 @@ fn accelerations_of_a_damped_third_party_arm_match_theory_within_one_percent() {
         probes.g_measured,
         probes.g_theory
     );
-    assert!(rbr::verify::acceleration_verdict(&probes).holds());
+    assert!(rbr::verify::acceleration_verdict(&probes, rbr::verify::ACCELERATION.bound).holds());
 }
 
 #[test]
 fn a_plant_table_sets_the_profile_and_overrides_its_values() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir().unwrap();
     let urdf = std::fs::read_to_string(root().join("arms/planar-2dof.urdf")).unwrap();
     let path = model_with(dir.path(), &urdf, "posture = [0.0, 1.0]", 3);
     let text = std::fs::read_to_string(&path).unwrap();

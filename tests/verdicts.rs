@@ -2,8 +2,9 @@
 
 use rbr::sim::RunStats;
 use rbr::verify::{
-    Alternative, MeshNames, Probes, REVERSALS_REQUIRED, State, Structure, acceleration_verdict,
-    backlash_free, capacity_verdict, error_ratio, fail_safe, structure_verdict,
+    ACCELERATION, Alternative, CAPACITY, ERROR_RATIO, FAIL_SAFE, MeshNames, Probes,
+    REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Structure, acceleration_verdict, backlash_free,
+    capacity_verdict, error_ratio, fail_safe, structure_verdict,
 };
 
 fn run(contact_losses: usize, min_force: [f64; 3], reversals: usize) -> RunStats {
@@ -106,8 +107,8 @@ fn with_error(max_error: f64) -> RunStats {
 
 #[test]
 fn error_ratio_fails_when_the_baseline_tracks_nearly_as_well() {
-    assert!(error_ratio(&with_error(6e-3), &with_error(1e-3)).holds());
-    let close = error_ratio(&with_error(3e-3), &with_error(1e-3));
+    assert!(error_ratio(&with_error(6e-3), &with_error(1e-3), ERROR_RATIO.bound).holds());
+    let close = error_ratio(&with_error(3e-3), &with_error(1e-3), ERROR_RATIO.bound);
     assert!(close.fails() && (close.figure - 3.0).abs() < 1e-12);
 }
 
@@ -121,6 +122,7 @@ fn fail_safe_fails_when_a_failure_doubles_the_error_of_the_remaining_lines() {
         &[with_error(3e-3), with_error(5e-3)],
         &bases,
         meshes(&names),
+        FAIL_SAFE.bound,
     );
     assert!(ok.holds(), "{}", ok.detail);
     let bad = fail_safe(
@@ -129,6 +131,7 @@ fn fail_safe_fails_when_a_failure_doubles_the_error_of_the_remaining_lines() {
         &[with_error(3e-3), with_error(7e-3)],
         &bases,
         meshes(&names),
+        FAIL_SAFE.bound,
     );
     assert!(
         bad.fails() && bad.detail.contains("motor 2's"),
@@ -147,6 +150,7 @@ fn fail_safe_fails_when_a_failure_doubles_the_error_of_the_remaining_lines() {
         &[with_error(3e-3), at(0.35)],
         &bases,
         meshes(&names),
+        FAIL_SAFE.bound,
     );
     assert!(
         early
@@ -161,6 +165,7 @@ fn fail_safe_fails_when_a_failure_doubles_the_error_of_the_remaining_lines() {
         &[with_error(3e-3), at(0.5)],
         &bases,
         meshes(&names),
+        FAIL_SAFE.bound,
     );
     assert!(
         late.detail
@@ -202,10 +207,10 @@ fn probe_verdicts_fail_past_one_percent() {
             settling: 1.0,
         },
     };
-    assert!(structure_verdict(&s(0.004)).holds());
-    assert!(structure_verdict(&s(0.012)).fails());
-    assert!(acceleration_verdict(&probes(0.001, 1.0)).holds());
-    assert!(acceleration_verdict(&probes(0.65, 1.0)).fails());
+    assert!(structure_verdict(&s(0.004), STRUCTURE_MATRIX.bound).holds());
+    assert!(structure_verdict(&s(0.012), STRUCTURE_MATRIX.bound).fails());
+    assert!(acceleration_verdict(&probes(0.001, 1.0), ACCELERATION.bound).holds());
+    assert!(acceleration_verdict(&probes(0.65, 1.0), ACCELERATION.bound).fails());
 }
 
 #[test]
@@ -227,13 +232,13 @@ fn capacity_fails_when_a_design_the_match_did_not_choose_is_better() {
         alt("next structure g^3-2", None),
     ];
     // Usable capacities: 0.9 x 1414 = 1272.6 beats 1260; 0.9 x 1300 = 1170 does not.
-    let ok = capacity_verdict(&probes(0.0, 1414.0), &alternatives);
+    let ok = capacity_verdict(&probes(0.0, 1414.0), &alternatives, CAPACITY.bound);
     assert!(
         ok.holds() && ok.detail.contains("not measured"),
         "{}",
         ok.detail
     );
-    let beaten = capacity_verdict(&probes(0.0, 1300.0), &alternatives);
+    let beaten = capacity_verdict(&probes(0.0, 1300.0), &alternatives, CAPACITY.bound);
     assert!(
         beaten.fails() && beaten.detail.contains("(line 1 ratio x1.3)"),
         "{}",
@@ -241,14 +246,14 @@ fn capacity_fails_when_a_design_the_match_did_not_choose_is_better() {
     );
     // Within the match's resolution (0.1 %) a better alternative is a tie: 1259.1 against
     // 1260 holds, 1257.3 does not.
-    assert!(capacity_verdict(&probes(0.0, 1399.0), &alternatives).holds());
-    assert!(capacity_verdict(&probes(0.0, 1397.0), &alternatives).fails());
-    let alone = capacity_verdict(&probes(0.0, 1300.0), &alternatives[2..]);
+    assert!(capacity_verdict(&probes(0.0, 1399.0), &alternatives, CAPACITY.bound).holds());
+    assert!(capacity_verdict(&probes(0.0, 1397.0), &alternatives, CAPACITY.bound).fails());
+    let alone = capacity_verdict(&probes(0.0, 1300.0), &alternatives[2..], CAPACITY.bound);
     assert_eq!(alone.state, State::NotApplicable);
     // The largest capacity is worth nothing when the motors cannot hold the arm.
     let mut falls = probes(0.0, 2000.0);
     falls.usable_measured = -0.2;
-    let v = capacity_verdict(&falls, &alternatives);
+    let v = capacity_verdict(&falls, &alternatives, CAPACITY.bound);
     assert!(
         v.fails() && v.detail.contains("cannot hold"),
         "{}",
@@ -267,7 +272,7 @@ fn capacity_fails_when_a_design_the_match_did_not_choose_is_better() {
             && why.contains("saw the arm fall"),
         "{why}"
     );
-    let v = capacity_verdict(&fell, &alternatives);
+    let v = capacity_verdict(&fell, &alternatives, CAPACITY.bound);
     assert!(
         v.fails() && v.figure == 0.0 && v.detail.contains("saw the arm fall"),
         "{}",

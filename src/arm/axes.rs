@@ -10,7 +10,7 @@ use serde::Serialize;
 
 /// Tolerances of the classification (model file `[primary] axis_angle_tolerance`,
 /// `axis_distance_tolerance`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct AxisTolerances {
     /// Largest angle between two lines that still counts as parallel, and the largest
     /// deviation from 90 degrees that counts as perpendicular, rad (default 1e-5).
@@ -30,7 +30,7 @@ impl Default for AxisTolerances {
 }
 
 /// The relation of two consecutive joint axes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum AxisRelation {
     /// Parallel lines apart (spur gears with idlers).
@@ -45,7 +45,7 @@ pub enum AxisRelation {
 }
 
 /// Two consecutive axes, world frame at the posture they were computed for.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct AxisPair {
     /// The first joint (0-based); the second is the next one.
     pub joint: usize,

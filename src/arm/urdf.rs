@@ -17,7 +17,7 @@ use std::path::Path;
 
 /// What to do with links that hang off the chain through a moving joint: past the tip
 /// (a gripper, its jaws) or beside the chain.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum BeyondTip {
     /// Lumped into the body they hang from, at their joints' zero position (default).
@@ -42,7 +42,7 @@ pub struct ChainChoice {
 }
 
 /// What reading an arm's URDF did, for the report.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct ArmReading {
     /// Where the chain starts and ends (link names).
     pub base: String,

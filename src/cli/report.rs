@@ -648,21 +648,22 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         .unwrap_or(0)
         .max(7);
     s += &format!(
-        "{:<width$}  {:<5}  {:>18}  {:>18}\n",
-        "verdict", "", "figure", "bound"
+        "{:<width$}  {:<5}  {:>18}  {:>18}  {}\n",
+        "verdict", "", "figure", "bound", "gate"
     );
     for x in &v.verdicts {
         s += &format!(
-            "{:<width$}  {:<5}  {:>18}  {:>18}\n",
+            "{:<width$}  {:<5}  {:>18}  {:>18}  {}\n",
             x.name,
             state(x),
             quantity(x.figure, &x.unit),
-            quantity(x.bound, &x.unit)
+            quantity(x.bound, &x.unit),
+            gate(x)
         );
     }
     s += "\n";
     for x in &v.verdicts {
-        s += &format!("- {}: {}\n", x.name, x.detail);
+        s += &format!("- {} [{}, {}]: {}\n", x.name, x.id, gate(x), x.detail);
         if !x.reason.is_empty() {
             s += &format!("  not applicable: {}\n", x.reason);
         }
@@ -675,15 +676,31 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         s += "\n";
     }
     let count = |st| v.verdicts.iter().filter(|x| x.state == st).count();
+    let reported_failing = v
+        .verdicts
+        .iter()
+        .filter(|x| x.fails() && !x.required)
+        .count();
     s += &format!(
-        "\n{} of {} verdicts hold, {} fail, {} not applicable ({:.1} s wall)\n",
+        "\n{} of {} verdicts hold, {} fail{}, {} not applicable ({:.1} s wall)\n",
         count(crate::verify::State::Holds),
         v.verdicts.len(),
         count(crate::verify::State::Fails),
+        if reported_failing > 0 {
+            format!(" ({reported_failing} of them reported only, not gating)")
+        } else {
+            String::new()
+        },
         count(crate::verify::State::NotApplicable),
         v.wall_time
     );
     s
+}
+
+/// Whether a verdict gates the exit status (`required`) or is shown only (`reported`), as
+/// the model's `[verify]` policy says.
+fn gate(x: &crate::verify::Verdict) -> &'static str {
+    if x.required { "required" } else { "reported" }
 }
 
 /// A verdict's figure or bound in its unit, to sensible precision: ratios to 3 significant

@@ -28,7 +28,7 @@ const MAX_BRANCH_TRIALS: usize = 16;
 const FREE_STARTS: u64 = 8;
 
 /// A free parameter of the design with its feasible range (others held at their values).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct FreeParameter {
     /// Joint, 1-based.
     pub joint: usize,
@@ -54,7 +54,7 @@ impl FreeParameter {
 }
 
 /// How the free parameters were chosen.
-#[derive(Clone, Copy, Debug, Serialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Serialize, PartialEq, Eq, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Criterion {
     /// Given in the model file.
@@ -66,7 +66,7 @@ pub enum Criterion {
 }
 
 /// Acceleration analysis of a design at the design posture (input links only).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Acceleration {
     /// `M_tot = M_p + A W A^T`, kg m^2.
     pub m_tot: Vec<Vec<f64>>,
@@ -80,7 +80,7 @@ pub struct Acceleration {
 }
 
 /// A complete design.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Design {
     /// Model name.
     pub model: String,

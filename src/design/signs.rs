@@ -107,7 +107,7 @@ pub fn all_combinations(count: usize) -> impl Iterator<Item = Vec<Sign>> {
 
 /// Table 5 for a pattern: the inner combinations that cancel the zero elements, and
 /// which of them also match the signs of M_p. None if there are too many to list.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct InnerSignTable {
     /// Element names, e.g. `["b21", "b31", "b33"]`.
     pub elements: Vec<String>,
@@ -143,7 +143,7 @@ pub fn inner_table(
 }
 
 /// Table 6 for a design: outer sign combinations (signs of a_11 … a_(n+1)(n+1)).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct OuterSignTable {
     /// By the paper's row rule: in every joint, the partial torques `A(j,k) xi_k` of the
     /// lines driving it are not all of one sign (necessary).

@@ -18,7 +18,7 @@ pub use crate::spec::MAX_DOF;
 pub const AXIS_LETTERS: [&str; MAX_DOF] = ["g", "s", "e", "w", "p", "f"];
 
 /// The joints one transmission line drives: rows `first..=last` of its column (0-based).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, schemars::JsonSchema)]
 pub struct LineSpan {
     /// Joint whose axis carries the motor (first non-zero row).
     pub first: usize,
@@ -39,7 +39,7 @@ impl LineSpan {
 
 /// A structure-matrix pattern satisfying C1–C4, columns in canonical order
 /// (motor joint ascending, then longer lines first).
-#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, schemars::JsonSchema)]
 pub struct StructurePattern {
     /// Label such as `g^2s^2-7` (paper's numbering for n = 2, 3).
     pub label: String,
@@ -107,7 +107,7 @@ fn series_name(lines: &[LineSpan]) -> String {
 }
 
 /// Why a pattern cannot be an RBR structure matrix, or cannot match a given M_p.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub enum Inadmissible {
     /// Axiom 1: M_p(i, j) != 0 but no line drives both joints, so (A W A^T)(i, j) = 0.
     NoCoupling { i: usize, j: usize },
@@ -145,7 +145,7 @@ impl fmt::Display for Inadmissible {
 }
 
 /// Off-diagonal elements of M_p that are zero, as unordered pairs (0-based, i < j).
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub struct ZeroElements {
     pairs: Vec<(usize, usize)>,
 }
@@ -172,7 +172,7 @@ impl ZeroElements {
 }
 
 /// Counts behind an admissible pattern.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub struct Admissibility {
     /// Non-zeros of A (unknowns).
     pub nnz: usize,

@@ -27,6 +27,24 @@ pub struct ModelFile {
     pub gears: GearSettings,
     /// The plant profile of the tracking runs (optional; `rbr verify --plant` overrides).
     pub plant: Option<PlantSection>,
+    /// Which verdicts of `rbr verify` gate its exit status, and their bounds (optional;
+    /// validated by `verify::Policy::from_section`, which owns the verdicts).
+    #[serde(default)]
+    pub verify: VerifySection,
+}
+
+/// `[verify]`: the verify policy, as written.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct VerifySection {
+    /// Verdicts (by id) whose failure exits 1; the others are reported. Default: all.
+    pub require: Option<Vec<String>>,
+    /// Verdicts shown but never gating.
+    #[serde(default)]
+    pub report: Vec<String>,
+    /// Bounds by verdict id, each a string with its unit: `"3 ×"`, `"2 %"`.
+    #[serde(default)]
+    pub bound: std::collections::BTreeMap<String, toml::Value>,
 }
 
 /// `[plant]`: a profile, each of its values overridable.

@@ -2,6 +2,7 @@
 //! posture, the motors, and optional design choices. Units: SI (kg m^2, N m).
 
 mod file;
+pub use file::VerifySection;
 
 use crate::arm::{self, ArmReading, AxisTolerances, ChainChoice, PrimaryArm};
 use crate::error::{InputError, Result};
@@ -45,6 +46,8 @@ pub struct Model {
     pub preload_fraction: f64,
     /// The plant profile its `[plant]` table asks for (None: no table).
     pub plant: Option<Plant>,
+    /// Its `[verify]` table as written (`verify::Policy::from_section` validates it).
+    pub verify: file::VerifySection,
 }
 
 /// Torque limit of every motor when neither the model nor the URDF's `effort` gives one, N m.
@@ -370,6 +373,7 @@ fn validate(file: ModelFile, base: &Path) -> Result<Model> {
         torque_max,
         preload_fraction: fraction,
         plant: file.plant.as_ref().map(plant).transpose()?,
+        verify: file.verify.clone(),
         name: file.name,
         m_p,
         arm,

@@ -12,7 +12,7 @@ use serde::Serialize;
 use std::f64::consts::PI;
 
 /// How the controller shares joint torques among the motors.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub enum Allocation {
     /// n+1 one-way motors, null-space preload (RBR).
     Redundant,

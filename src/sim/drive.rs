@@ -14,7 +14,7 @@ use serde::Serialize;
 pub use crate::design::allocation::{Distribution, distribute};
 
 /// Which flank of the teeth carries the load.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub enum Flank {
     /// `delta > b/2`.
     Positive,
@@ -40,7 +40,7 @@ pub struct MeshElement {
 }
 
 /// The state and load of a mesh at one instant.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct MeshLoad {
     /// Displacement along the line of action, m.
     pub delta: f64,

@@ -370,7 +370,7 @@ impl DriveTrain {
 /// `c_0 = c (pen - beta dt r)`. Which meshes are in contact is settled by an active set: a
 /// mesh whose force would pull leaves it, a mesh that would end the step beyond its band
 /// (entering from inside it, or crossing it) joins it on the flank it reaches.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, schemars::JsonSchema)]
 pub struct ImplicitWeights {
     /// Weight of the end rate in the elastic force (1: backward Euler).
     pub theta: f64,

@@ -20,7 +20,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
 /// How mesh forces are integrated.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub enum MeshScheme {
     /// From the state at the step's start (the reference: dt a fraction of the stiffest
     /// mesh period).
@@ -95,6 +95,7 @@ impl MeshStepper {
 
     /// Apply the mesh loads and take the step.
     pub fn step(&mut self, drive: &DriveTrain, world: &mut World, loads: &[MeshLoad]) {
+        super::progress::step_taken();
         drive.apply(world, loads);
         if matches!(self.scheme, MeshScheme::Implicit(_)) {
             let applied = world.applied_forces(false);

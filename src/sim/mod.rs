@@ -17,6 +17,7 @@ pub mod drive;
 pub mod drive_train;
 pub mod mesh_step;
 pub mod plant;
+pub mod progress;
 mod prepare;
 mod probe;
 mod tracking;
@@ -29,7 +30,7 @@ pub use plant::Plant;
 pub use prepare::{
     Conditions, Faults, Modes, Prepared, TimeStep, conventional, mesh_modes, without_motor,
 };
-pub use probe::{Hold, Probe, probe};
+pub use probe::{Hold, Probe, probe, probe_steps};
 pub use tracking::{
     Divergence, RigidPreview, RunStats, RunTiming, Sample, Tracker, interrupt, rigid_preview, track,
 };

@@ -42,7 +42,7 @@ pub struct Conditions {
 
 /// Faults injected into the plant, the controller not told: the negative controls that
 /// show the verdicts can fail.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Faults {
     /// Transmission line (1-based) whose motor pushes against its rated direction: the
     /// plant applies the negative of what a sound motor would.
@@ -104,7 +104,7 @@ impl Default for Conditions {
 }
 
 /// Lowest and highest mesh mode of a drive, every mesh in contact, at the design posture.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Modes {
     /// Hz.
     pub lowest: f64,
@@ -147,7 +147,7 @@ pub struct Prepared {
 /// implicit scheme instead settles within each step which meshes enter or leave their
 /// band, and its accuracy test checks that band crossings are counted as with the explicit
 /// scheme at 1 us.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct TimeStep {
     /// The controller period over `steps_per_control`.
     pub control: f64,

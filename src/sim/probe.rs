@@ -13,7 +13,7 @@ use serde::Serialize;
 use std::f64::consts::PI;
 
 /// What a motor-torque probe measured.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Probe {
     /// The probing motor (0-based).
     pub motor: usize,
@@ -68,7 +68,7 @@ pub const HOLD_SETTLED: f64 = 1e-4;
 /// `alpha/2`; too large an `alpha` over-damps the slowest ones instead (their root
 /// `w^2/alpha`), so `alpha` is the one giving the fastest slowest decay of the linearized
 /// held drive.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Hold {
     /// Joint springs, N m/rad: `M_tot,jj w^2`, w the lowest mesh mode (rad/s).
     pub stiffness: Vec<f64>,
@@ -115,6 +115,27 @@ impl Hold {
     }
 }
 
+/// A probe's ramp time, the time its averaging starts (held) and its duration, s: the
+/// ramp over two periods of the lowest mesh mode, then a fit over eight (free) or, once
+/// the held drive has settled, an average over four.
+fn probe_times(p: &Prepared, hold: Option<&Hold>) -> (f64, f64, f64) {
+    let period = 1.0 / p.modes.lowest;
+    let ramp_time = 2.0 * period;
+    match hold {
+        Some(h) => (
+            ramp_time,
+            ramp_time + h.settling,
+            ramp_time + h.settling + 4.0 * period,
+        ),
+        None => (ramp_time, 0.0, 8.0 * period),
+    }
+}
+
+/// Time steps of one probe (see [`probe`]).
+pub fn probe_steps(p: &Prepared, hold: Option<&Hold>) -> f64 {
+    (probe_times(p, hold).2 / p.dt).round()
+}
+
 /// Probe one motor from rest at the design posture: the motors hold the arm against
 /// gravity with every motor at its preload (the start is a static equilibrium), and motor
 /// `motor` adds a probe torque ramped in over two periods of the lowest mesh mode
@@ -159,15 +180,7 @@ pub fn probe(
     );
     let drive = DriveTrain::new(mech, &world::design_positions(mech)).expect("analysed train");
     let mut stepper = MeshStepper::new(c.mesh_scheme);
-    let period = 1.0 / p.modes.lowest;
-    let ramp_time = 2.0 * period;
-    let (average_from, duration) = match hold {
-        Some(h) => (
-            ramp_time + h.settling,
-            ramp_time + h.settling + 4.0 * period,
-        ),
-        None => (0.0, 8.0 * period),
-    };
+    let (ramp_time, average_from, duration) = probe_times(p, hold);
     let ramp = |t: f64| {
         let x = (t / ramp_time).min(1.0);
         x * x * (3.0 - 2.0 * x)

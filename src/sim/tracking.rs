@@ -33,7 +33,7 @@ pub struct Sample<'a> {
 }
 
 /// How long a run took, simulated and on the wall.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct RunTiming {
     /// Time step, s.
     pub dt_s: f64,
@@ -58,7 +58,7 @@ impl RunTiming {
 }
 
 /// What a run measured.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct RunStats {
     /// Simulated time covered, s.
     pub duration: f64,
@@ -575,7 +575,7 @@ fn sensor_torque_band(
 /// What a trajectory asks of the rigid model (the arm exactly on the reference, sampled 50
 /// times per period of its fastest joint, so a peak is missed by at most 0.2 %): roughly
 /// what a run will.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct RigidPreview {
     /// Largest motor command relative to its limit.
     pub peak_command: f64,
@@ -630,6 +630,7 @@ pub fn track(
     allocation: Allocation,
     duration: f64,
 ) -> Result<RunStats, Divergence> {
+    super::progress::plan(duration / prepared.dt);
     let mut tracker = Tracker::new(prepared, trajectory, allocation);
     tracker.run(duration, &mut |_| {})?;
     Ok(tracker.stats())

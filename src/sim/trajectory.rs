@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 
 /// A smooth trajectory about the design posture, starting at rest:
 /// `q_j(t) = q*_j + a_j h(t) sin(2 pi f_j t)`, `h` a quintic ramp from 0 to 1 over `ramp` s.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Sinusoid {
     /// Amplitudes, rad.
     pub amplitude: Vec<f64>,

@@ -39,7 +39,7 @@ const LINE_GRID: usize = 9;
 const LINE_SWEEPS_PER_LINE: usize = 4;
 
 /// What the gear-aware match found.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct GearMatch {
     /// Chosen common factor s on every first-stage ratio (1 = the paper's rotor-only match).
     pub scale: f64,
@@ -76,7 +76,7 @@ pub struct GearMatch {
 /// The motors holding a laid-out arm at rest at its design posture against
 /// [`standard_gravity`](crate::train::mechanism::standard_gravity), by the design's
 /// allocation ([`allocation::distribute`]: every motor at or above its preload).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Holding {
     /// Each motor's command, N m in its own direction.
     pub commands: Vec<f64>,

@@ -34,7 +34,7 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// The toothed wheel kinds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum WheelKind {
     /// External spur gear.
@@ -44,7 +44,7 @@ pub enum WheelKind {
 }
 
 /// One toothed wheel on a gear body.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Wheel {
     /// Number of teeth.
     pub teeth: u32,
@@ -73,7 +73,7 @@ impl Wheel {
 }
 
 /// What a gear body does in its line.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum GearRole {
     /// The input link: the motor's rotor with its pinion.
@@ -87,7 +87,7 @@ pub enum GearRole {
 }
 
 /// A gear body (a secondary link).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Gear {
     /// URDF link name.
     pub name: String,
@@ -122,7 +122,7 @@ impl Gear {
 
 /// A gear mesh: wheel `wheel_a` of gear `a` drives wheel `wheel_b` of gear `b`, both
 /// relative to the carrier link.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct GearMesh {
     /// Name.
     pub name: String,
@@ -145,7 +145,7 @@ pub struct GearMesh {
 }
 
 /// A unidirectional motor between a rotor and its stator link.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Motor {
     /// Name.
     pub name: String,
@@ -164,7 +164,7 @@ pub struct Motor {
 }
 
 /// All gears, meshes and motors of a mechanism.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct GearTrain {
     /// Gear bodies.
     pub gears: Vec<Gear>,

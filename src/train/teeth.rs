@@ -8,7 +8,7 @@ pub use crate::spec::ToothLimits;
 use serde::{Deserialize, Serialize};
 
 /// One stage: a driver gear and the gear it drives.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Stage {
     /// Teeth of the driving gear.
     pub driver: u32,
@@ -28,7 +28,7 @@ impl Stage {
 }
 
 /// Stages realizing a ratio magnitude.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Train {
     /// Stages in order from the driving end.
     pub stages: Vec<Stage>,

@@ -18,6 +18,7 @@
 //!   ([`sim::Hold`]): the springs' average torque, once the drive has settled, balances
 //!   `A xi_probe`.
 
+mod policy;
 mod scenarios;
 mod verdicts;
 
@@ -31,11 +32,13 @@ pub use scenarios::{
     tracking,
 };
 use serde::Serialize;
-use verdicts::{BACKLASH_FREE, ERROR_RATIO, Kind, verdicts};
+use verdicts::{Kind, verdicts};
+pub use policy::{Policy, Rule};
 pub use verdicts::{
-    MeshNames, NAMES, REVERSALS_REQUIRED, State, Verdict, acceleration as acceleration_verdict,
-    backlash_free, capacity as capacity_verdict, error_ratio, fail_safe,
-    structure_matrix as structure_verdict,
+    ACCELERATION, BACKLASH_FREE, BASELINE_LOSES_CONTACT, CAPACITY, ERROR_RATIO, FAIL_SAFE, KINDS, Kind as VerdictKind,
+    MeshNames, NAMES, REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Verdict,
+    acceleration as acceleration_verdict, backlash_free, capacity as capacity_verdict,
+    error_ratio, fail_safe, structure_matrix as structure_verdict,
 };
 
 /// The scenarios `rbr simulate` runs one of.
@@ -55,7 +58,7 @@ pub enum Scenario {
 
 /// A design the match did not choose, its capacity measured in simulation like the
 /// verified design's.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Alternative {
     /// What it is: `rotor-only match`, `line 2 ratio x1.3`, `next structure <label>`.
     pub design: String,
@@ -76,7 +79,7 @@ pub struct Alternative {
 pub const RATIO_PERTURBATION: f64 = 0.3;
 
 /// Everything `rbr verify` measured, and its verdicts.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Verification {
     /// Model name.
     pub model: String,
@@ -182,6 +185,7 @@ pub fn verify(
     design: &Design,
     faults: &sim::Faults,
     plant: &sim::Plant,
+    policy: &Policy,
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Verification, VerifyError> {
@@ -217,7 +221,7 @@ pub fn verify(
         &p,
         progress,
     )?);
-    v.verdicts = verdicts(&v, &p);
+    v.verdicts = verdicts(&v, &p, policy);
     restoring_preload(&mut v, &p, progress)?;
     explain_error_ratio(&mut v, &p, progress)?;
     v.wall_time = start.elapsed().as_secs_f64();
@@ -451,6 +455,7 @@ pub fn simulate(
     scenario: Scenario,
     faults: &sim::Faults,
     plant: &sim::Plant,
+    policy: &Policy,
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Verification, Divergence> {
@@ -479,7 +484,7 @@ pub fn simulate(
             v.structure = Some(structure(&p, &a, logs)?);
         }
     }
-    v.verdicts = verdicts(&v, &p);
+    v.verdicts = verdicts(&v, &p, policy);
     v.wall_time = start.elapsed().as_secs_f64();
     Ok(v)
 }
@@ -538,9 +543,10 @@ impl Verification {
         }
     }
 
-    /// Whether no verdict fails (each holds or is not applicable).
+    /// Whether no required verdict fails (each holds, is not applicable, or is only
+    /// reported).
     pub fn passed(&self) -> bool {
-        !self.verdicts.iter().any(|v| v.fails())
+        !self.verdicts.iter().any(|v| v.required && v.fails())
     }
 }
 

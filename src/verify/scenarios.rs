@@ -29,7 +29,7 @@ const GRAVITY_SWING: f64 = 1.5;
 
 /// How the `reversal` trajectory was chosen for a mechanism: conditions of every tracking
 /// run, not findings.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct ReversalPlan {
     /// `q_j = q*_j + a_j h(t) sin(2 pi f_j t)`: `f_j = f_0 (1 + 0.2 (j-1))`, `f_0` the
     /// controller bandwidth; `a_j = s + k_j |g_j| / (M_tot,jj w_j^2)` (an inertial swing of
@@ -192,7 +192,7 @@ fn logged<T>(
 }
 
 /// What the tracking scenarios measured.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Tracking {
     /// The reversal trajectory and how it was chosen.
     pub plan: ReversalPlan,
@@ -244,6 +244,16 @@ pub fn tracking(
         .position(|m| m.line == removed_line)
         .expect("the removed line has a motor");
     let half = duration / 2.0;
+    // Steps of every run below: reversal, the baseline, and for each motor its failure's
+    // second half and the conventional drive of the other lines (the baseline's reused).
+    let runs = 1.0
+        + f64::from(u8::from(baseline))
+        + if failures {
+            motors as f64 * 0.5 + (motors - 1) as f64
+        } else {
+            0.0
+        };
+    sim::progress::plan(runs * duration / p.dt);
     progress(&format!(
         "reversal{}: {duration:.3} s simulated, dt {:.3e} s",
         if baseline { " and conventional" } else { "" },
@@ -413,7 +423,7 @@ fn failure_runs(
 }
 
 /// Accelerations and holding torques measured by motor probes.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Probes {
     /// Measured acceleration map G = dqdd/dxi, rows joints, columns motors (rad/s^2 per N m).
     pub g_measured: Vec<Vec<f64>>,
@@ -483,7 +493,7 @@ fn probes_from(mech: &Mechanism, probes: &[sim::Probe]) -> Probes {
 }
 
 /// Structure matrix measured with held joints.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Structure {
     /// Measured A (rows joints), N m per N m.
     pub measured: Vec<Vec<f64>>,
@@ -515,7 +525,9 @@ fn probes(
     logs: Option<&LogBook>,
 ) -> Result<Vec<sim::Probe>, Divergence> {
     let scenario_name = if hold.is_some() { "structure" } else { "accel" };
-    let jobs = (0..p.mech.train.motors.len())
+    let motors = p.mech.train.motors.len();
+    sim::progress::plan(motors as f64 * sim::probe_steps(p, hold));
+    let jobs = (0..motors)
         .map(|k| {
             move || {
                 logged(

@@ -2,12 +2,13 @@
 
 use super::Alternative;
 use super::Verification;
+use super::policy::Policy;
 use super::scenarios::{Probes, Structure, Tracking};
 use crate::sim::{Prepared, RunStats};
 use serde::Serialize;
 
 /// Whether a verdict holds, fails, or cannot be drawn from the runs (and why).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum State {
     /// The figure is within its bound.
@@ -19,10 +20,15 @@ pub enum State {
 }
 
 /// One verdict: what was checked, whether it holds, the measured figure and its bound.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct Verdict {
+    /// Identifier, as a model's `[verify]` policy names it (e.g. `fail-safe`).
+    pub id: String,
     /// Short name.
     pub name: String,
+    /// Whether its failure fails the verification (exit 1); a reported verdict is shown
+    /// and never gates (the model's `[verify]` policy; default: every verdict required).
+    pub required: bool,
     /// Holds, fails or not applicable.
     pub state: State,
     /// The measured figure (units in `unit` and `detail`).
@@ -74,53 +80,115 @@ impl Verdict {
     }
 }
 
-/// What a verdict is: its name, what its figure counts and the runs it is drawn from.
+/// What a verdict is: its name, what its figure counts, the runs it is drawn from and the
+/// bound its figure is held to.
+#[derive(Debug)]
 pub struct Kind {
+    /// Identifier for a model's `[verify]` policy.
+    pub id: &'static str,
     /// Short name.
     pub name: &'static str,
     /// See [`Verdict::unit`].
     pub unit: &'static str,
     /// See [`Verdict::runs`].
     pub runs: &'static [&'static str],
+    /// The bound the figure is held to unless a model's policy sets another (in `unit`;
+    /// fractions for `%`).
+    pub bound: f64,
+    /// The figure holds at or above the bound (else at or below it).
+    pub at_least: bool,
+    /// Whether a model's policy may set the bound: ratios and deviations may be; the counts
+    /// (`events`, `meshes`) are the claim itself.
+    pub adjustable: bool,
 }
 
-pub(super) const BACKLASH_FREE: Kind = Kind {
+impl Kind {
+    /// Whether `figure` is within `bound`.
+    pub fn within(&self, figure: f64, bound: f64) -> bool {
+        if self.at_least {
+            figure >= bound
+        } else {
+            figure <= bound
+        }
+    }
+}
+
+pub const BACKLASH_FREE: Kind = Kind {
+    id: "backlash-free",
     name: "backlash-free",
     unit: "events",
     runs: &["reversal"],
+    bound: 0.0,
+    at_least: false,
+    adjustable: false,
 };
-const BASELINE_LOSES_CONTACT: Kind = Kind {
+pub const BASELINE_LOSES_CONTACT: Kind = Kind {
+    id: "baseline",
     name: "baseline loses contact",
     unit: "meshes",
     runs: &["conventional"],
+    bound: 1.0,
+    at_least: true,
+    adjustable: false,
 };
-pub(super) const ERROR_RATIO: Kind = Kind {
+pub const ERROR_RATIO: Kind = Kind {
+    id: "error-ratio",
     name: "baseline error / RBR error",
     unit: "×",
     runs: &["reversal", "conventional"],
+    bound: ERROR_RATIO_BOUND,
+    at_least: true,
+    adjustable: true,
 };
-const FAIL_SAFE: Kind = Kind {
+pub const FAIL_SAFE: Kind = Kind {
+    id: "fail-safe",
     name: "fail-safe",
     unit: "×",
     runs: &["failure"],
+    bound: FAIL_SAFE_FACTOR,
+    at_least: false,
+    adjustable: true,
 };
-const STRUCTURE_MATRIX: Kind = Kind {
+pub const STRUCTURE_MATRIX: Kind = Kind {
+    id: "structure-matrix",
     name: "structure matrix",
     unit: "%",
     runs: &["structure"],
+    bound: PROBE_BOUND,
+    at_least: false,
+    adjustable: true,
 };
-const ACCELERATION: Kind = Kind {
+pub const ACCELERATION: Kind = Kind {
+    id: "acceleration",
     name: "acceleration",
     unit: "%",
     runs: &["accel"],
+    bound: PROBE_BOUND,
+    at_least: false,
+    adjustable: true,
 };
-const CAPACITY: Kind = Kind {
+pub const CAPACITY: Kind = Kind {
+    id: "capacity",
     name: "acceleration capacity",
     unit: "×",
     runs: &["accel"],
+    bound: CAPACITY_BOUND,
+    at_least: true,
+    adjustable: true,
 };
 
-/// The verdicts every full verification draws, in the order of its table.
+/// Every verdict a full verification draws, in the order of its table.
+pub const KINDS: [&Kind; 7] = [
+    &BACKLASH_FREE,
+    &BASELINE_LOSES_CONTACT,
+    &ERROR_RATIO,
+    &FAIL_SAFE,
+    &STRUCTURE_MATRIX,
+    &ACCELERATION,
+    &CAPACITY,
+];
+
+/// The verdicts' names, in the order of [`KINDS`].
 pub const NAMES: [&str; 7] = [
     BACKLASH_FREE.name,
     BASELINE_LOSES_CONTACT.name,
@@ -188,9 +256,14 @@ impl MeshNames<'_> {
 }
 
 impl Verdict {
-    fn new(kind: &Kind, pass: bool, figure: f64, bound: f64, detail: String) -> Verdict {
+    /// It holds when `figure` is within `bound` (see [`Kind::within`]) and `others_hold`
+    /// (the conditions besides the figure: no run stopped, every mesh loaded).
+    fn new(kind: &Kind, others_hold: bool, figure: f64, bound: f64, detail: String) -> Verdict {
+        let pass = others_hold && kind.within(figure, bound);
         Verdict {
+            id: kind.id.into(),
             name: kind.name.into(),
+            required: true,
             state: if pass { State::Holds } else { State::Fails },
             reason: String::new(),
             figure,
@@ -203,19 +276,28 @@ impl Verdict {
     }
 }
 
-/// The verdicts of a verification (those its scenarios support).
-pub(super) fn verdicts(v: &Verification, p: &Prepared) -> Vec<Verdict> {
+/// The verdicts of a verification (those its scenarios support), each held to the
+/// policy's bound and marked required or reported as it says.
+pub(super) fn verdicts(v: &Verification, p: &Prepared, policy: &Policy) -> Vec<Verdict> {
     let mut out = Vec::new();
     if let Some(t) = &v.tracking {
-        out.extend(tracking_verdicts(v, t, &preload_forces(&p.mech)));
+        out.extend(tracking_verdicts(v, t, &preload_forces(&p.mech), policy));
     }
-    out.extend(probe_verdicts(v));
+    out.extend(probe_verdicts(v, policy));
+    for x in &mut out {
+        x.required = policy.required(&x.id);
+    }
     out
 }
 
 /// Verdicts of the tracking runs: backlash-free, the conventional baseline, the error ratio
 /// and fail-safe.
-fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Verdict> {
+fn tracking_verdicts(
+    v: &Verification,
+    t: &Tracking,
+    preload: &[f64],
+    policy: &Policy,
+) -> Vec<Verdict> {
     let r = &t.reversal;
     let meshes = MeshNames {
         names: &t.meshes,
@@ -227,7 +309,7 @@ fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Ver
         return out;
     };
     out.push(baseline_loses_contact(t, c));
-    let ratio = error_ratio(c, r);
+    let ratio = error_ratio(c, r, policy.bound(&ERROR_RATIO));
     // The ratio measures what the backlash costs at torque reversals: none, nothing shown.
     out.push(if untested.is_empty() {
         ratio
@@ -236,14 +318,21 @@ fn tracking_verdicts(v: &Verification, t: &Tracking, preload: &[f64]) -> Vec<Ver
     });
     if let (Some(failures), Some(bases)) = (&t.failures, &t.failure_baselines) {
         let settle = crate::sim::settling_time(v.bandwidth);
-        out.push(fail_safe(t.failure_time, settle, failures, bases, meshes));
+        out.push(fail_safe(
+            t.failure_time,
+            settle,
+            failures,
+            bases,
+            meshes,
+            policy.bound(&FAIL_SAFE),
+        ));
     }
     out
 }
 
 /// The conventional drive's largest tracking error over the RBR drive's, on the same
-/// trajectory: at least [`ERROR_RATIO_BOUND`].
-pub fn error_ratio(conventional: &RunStats, rbr: &RunStats) -> Verdict {
+/// trajectory: at least `bound` (default [`ERROR_RATIO_BOUND`]).
+pub fn error_ratio(conventional: &RunStats, rbr: &RunStats, bound: f64) -> Verdict {
     let (c, r) = (conventional, rbr);
     let ratio = c.max_error / r.max_error;
     let stopped: Vec<String> = [("conventional", c), ("RBR", r)]
@@ -256,9 +345,9 @@ pub fn error_ratio(conventional: &RunStats, rbr: &RunStats) -> Verdict {
         .collect();
     Verdict::new(
         &ERROR_RATIO,
-        ratio >= ERROR_RATIO_BOUND && stopped.is_empty(),
+        stopped.is_empty(),
         ratio,
-        ERROR_RATIO_BOUND,
+        bound,
         format!(
             "{}largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
             stopped.concat(),
@@ -273,7 +362,7 @@ pub fn error_ratio(conventional: &RunStats, rbr: &RunStats) -> Verdict {
 /// The RBR drive's tracking error must be at most this fraction of the conventional one's
 /// (the error ratio at least its inverse): the drive exists to remove what the backlash
 /// costs, and a drive that removed less than 80 % of it would not be worth its extra line.
-const ERROR_RATIO_BOUND: f64 = 5.0;
+pub const ERROR_RATIO_BOUND: f64 = 5.0;
 
 /// Baseline loses contact: where the conventional drive's joint torques reverse, a mesh of
 /// its (backlash-afflicted) lines must lose contact — the positive control of the contact
@@ -287,9 +376,9 @@ fn baseline_loses_contact(t: &Tracking, c: &RunStats) -> Verdict {
     let (losing, losing_names) = conventional.summary(|i| c.contact_losses[i]);
     let mut baseline = Verdict::new(
         &BASELINE_LOSES_CONTACT,
-        conv_losing > 0,
+        true,
         conv_losing as f64,
-        1.0,
+        BASELINE_LOSES_CONTACT.bound,
         format!(
             "meshes losing contact in conventional (line {} removed; joint torque reversals {:?}, at least {REVERSALS_REQUIRED} each): {losing}",
             t.removed_line, c.torque_reversals
@@ -341,9 +430,9 @@ pub fn backlash_free(
     });
     let mut v = Verdict::new(
         &BACKLASH_FREE,
-        events == 0 && unloaded.is_empty() && r.stopped.is_none(),
+        unloaded.is_empty() && r.stopped.is_none(),
         events as f64,
-        0.0,
+        BACKLASH_FREE.bound,
         format!(
             "{stopped}contact losses + force reversals over {} meshes in reversal: {events_text} (joint torque reversals {:?}, at least {REVERSALS_REQUIRED} each; meshes never loaded: {unloaded_text}; smallest mesh force {:.3} N; smallest force / that mesh's force under the preload alone {:.2} ({}); backlash {:.1}-{:.1} um; largest error {:.3e} rad)",
             r.contact_losses.len(),
@@ -387,7 +476,7 @@ fn preload_forces(mech: &crate::train::mechanism::Mechanism) -> Vec<f64> {
 }
 
 /// Fail-safe: the worst ratio of a failure's error to that of the conventional drive of
-/// the lines that remain.
+/// the lines that remain, at most `bound` (default [`FAIL_SAFE_FACTOR`]).
 /// `failures[k]` and `bases[k]` cover the same window, from the failure at `failure_time`
 /// (s) to the end.
 pub fn fail_safe(
@@ -396,6 +485,7 @@ pub fn fail_safe(
     failures: &[RunStats],
     bases: &[RunStats],
     meshes: MeshNames,
+    bound: f64,
 ) -> Verdict {
     let ratio = |k: usize| failures[k].max_error / bases[k].max_error;
     let worst = (0..failures.len())
@@ -412,9 +502,9 @@ pub fn fail_safe(
     let any_stopped = failures.iter().chain(bases).any(|r| r.stopped.is_some());
     let mut v = Verdict::new(
         &FAIL_SAFE,
-        ratio(worst) <= FAIL_SAFE_FACTOR && !any_stopped,
+        !any_stopped,
         ratio(worst),
-        FAIL_SAFE_FACTOR,
+        bound,
         format!(
             "largest tracking error after a single motor stops at t = {:.3} s over that of the conventional drive of the remaining lines over the same window, from the failure to the end (the figure is motor {}'s); meshes then in backlash: {}",
             failure_time,
@@ -459,15 +549,15 @@ pub fn fail_safe(
 }
 
 /// Verdicts of the motor probes: structure matrix, accelerations, capacity.
-fn probe_verdicts(v: &Verification) -> Vec<Verdict> {
+fn probe_verdicts(v: &Verification, policy: &Policy) -> Vec<Verdict> {
     let mut out = Vec::new();
     if let Some(s) = &v.structure {
-        out.push(structure_matrix(s));
+        out.push(structure_matrix(s, policy.bound(&STRUCTURE_MATRIX)));
     }
     if let Some(a) = &v.accel {
-        out.push(acceleration(a));
+        out.push(acceleration(a, policy.bound(&ACCELERATION)));
         if let Some(alternatives) = &v.alternatives {
-            out.push(capacity(a, alternatives));
+            out.push(capacity(a, alternatives, policy.bound(&CAPACITY)));
         }
     }
     out
@@ -476,26 +566,28 @@ fn probe_verdicts(v: &Verification) -> Vec<Verdict> {
 /// Structure matrix and accelerations are held to 1 %: the tooth-ratio tolerance is
 /// 0.5 % per stage and the probes' own bias (posture change, mesh compliance) about 0.1 %,
 /// so a larger deviation is a modelling error, not rounding.
-const PROBE_BOUND: f64 = 0.01;
+pub const PROBE_BOUND: f64 = 0.01;
 
-/// The measured structure matrix against the designed one.
-pub fn structure_matrix(s: &Structure) -> Verdict {
+/// The measured structure matrix against the designed one: within `bound` (a fraction;
+/// default [`PROBE_BOUND`]).
+pub fn structure_matrix(s: &Structure, bound: f64) -> Verdict {
     Verdict::new(
         &STRUCTURE_MATRIX,
-        s.deviation <= PROBE_BOUND,
+        true,
         s.deviation,
-        PROBE_BOUND,
+        bound,
         "largest deviation of the measured A (held joints, a probe per motor) from the designed A, per column: over that column's largest element".into(),
     )
 }
 
-/// The measured accelerations against `M_tot^-1 A xi`.
-pub fn acceleration(a: &Probes) -> Verdict {
+/// The measured accelerations against `M_tot^-1 A xi`: within `bound` (a fraction;
+/// default [`PROBE_BOUND`]).
+pub fn acceleration(a: &Probes, bound: f64) -> Verdict {
     Verdict::new(
         &ACCELERATION,
-        a.acceleration_error <= PROBE_BOUND,
+        true,
         a.acceleration_error,
-        PROBE_BOUND,
+        bound,
         format!(
             "largest |measured - M_tot^-1 A xi| / |M_tot^-1 A xi| over the accel probes; capacity (smallest singular value of G) {:.3} measured, {:.3} theory, rad/s^2 per N m",
             a.capacity_measured, a.capacity_theory
@@ -512,9 +604,9 @@ pub const CAPACITY_BOUND: f64 = 1.0 - crate::train::matching::TOLERANCE;
 
 /// The design's measured usable capacity (the acceleration reached in every direction,
 /// every motor between its preload and its limit, gravity held) against the best of the
-/// designs the match did not choose, each measured the same way: at least
-/// [`CAPACITY_BOUND`] of it.
-pub fn capacity(a: &Probes, alternatives: &[Alternative]) -> Verdict {
+/// designs the match did not choose, each measured the same way: at least `bound` of it
+/// (default [`CAPACITY_BOUND`]).
+pub fn capacity(a: &Probes, alternatives: &[Alternative], bound: f64) -> Verdict {
     let measured: Vec<(&str, f64)> = alternatives
         .iter()
         .filter_map(|x| x.measured.map(|m| (x.design.as_str(), m)))
@@ -543,9 +635,9 @@ pub fn capacity(a: &Probes, alternatives: &[Alternative]) -> Verdict {
         .join("; ");
     let verdict = Verdict::new(
         &CAPACITY,
-        ratio >= CAPACITY_BOUND,
+        true,
         ratio,
-        CAPACITY_BOUND,
+        bound,
         format!(
             "measured usable capacity of the design / best of {} designs the match did not choose ({best_name}): {} against {best:.1} rad/s^2 (theory {}; the acceleration reached in every direction from rest, gravity held, every motor between its preload and its limit; the unit-ball capacity sigma_min(G) {:.1} measured, {:.1} theory, rad/s^2 per N m; holding the arm at rest takes {:.2} of a limit); {list}",
             measured.len(),
@@ -569,4 +661,4 @@ pub fn capacity(a: &Probes, alternatives: &[Alternative]) -> Verdict {
 /// After a failure the RBR drive is a conventional one with backlash, plus the failed
 /// line's gears rattling in their backlash: its error may be up to this multiple of that of
 /// the conventional drive of the remaining lines.
-const FAIL_SAFE_FACTOR: f64 = 2.0;
+pub const FAIL_SAFE_FACTOR: f64 = 2.0;

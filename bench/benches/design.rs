@@ -22,7 +22,7 @@ fn enumeration(c: &mut Criterion) {
 fn design(c: &mut Criterion) {
     let model = rbr::model::load(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/models/chen-yao-3dof.toml"
+        "/../models/chen-yao-3dof.toml"
     )))
     .expect("shipped model");
     let label = model
@@ -43,7 +43,7 @@ fn design(c: &mut Criterion) {
 fn design_layout_emit(c: &mut Criterion) {
     let model = rbr::model::load(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/models/chen-yao-3dof.toml"
+        "/../models/chen-yao-3dof.toml"
     )))
     .expect("shipped model");
     c.bench_function("design + gear train + URDF, chen-yao-3dof", |b| {
@@ -71,7 +71,7 @@ fn arms(c: &mut Criterion) {
         "ur5e-3dof",
         "ur5e",
     ] {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
             .join("models")
             .join(format!("{name}.toml"));
         let model = rbr::model::load(&path).expect("shipped model");
@@ -96,7 +96,7 @@ fn arms(c: &mut Criterion) {
 /// The mechanism `rbr verify` simulates for a shipped model: the gear-aware match applied,
 /// the train laid out, prepared with the default conditions.
 fn verified(name: &str) -> (rbr::model::Model, rbr::design::Design, rbr::sim::Prepared) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
         .join("models")
         .join(format!("{name}.toml"));
     let model = rbr::model::load(&path).expect("shipped model");
@@ -177,6 +177,7 @@ fn simulation(c: &mut Criterion) {
                 &design,
                 &rbr::sim::Faults::default(),
                 &rbr::sim::Plant::ideal(),
+                &rbr::verify::Policy::default(),
                 &|_| {},
                 None,
             )
