@@ -21,7 +21,8 @@
 //!  train        Model + Design                Mechanism                  train/
 //!                 step 6 gear train   teeth, layout on the arm         train/teeth.rs, layout/
 //!                 graph analysis      structure matrix, M_tot          train/graph.rs, inertia.rs
-//!                 gear-aware match    one scale on the first stages    train/matching.rs
+//!                 gear-aware match    first-stage ratios, all then     train/matching.rs
+//!                                     each line alone
 //!                 mechanism file      URDF + rbr: elements, out/in     train/mechanism/
 //!  sim          Mechanism                     RunStats, Probe            sim/
 //!                 force elements      meshes with backlash, motors     sim/drive.rs, drive_train.rs

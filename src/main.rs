@@ -123,7 +123,7 @@ enum SchemaOutput {
 enum PlantProfile {
     /// The controller's own model.
     Ideal,
-    /// Friction, encoders, latency and an inertia mismatch (see the README).
+    /// Friction, encoders, latency and an inertia mismatch (see docs/physics.md).
     Realistic,
 }
 

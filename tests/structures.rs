@@ -74,7 +74,7 @@ fn enumeration_matches_brute_force_for_n_up_to_4() {
 #[test]
 fn counts_for_n_1_to_6() {
     // n = 2, 3: Chang & Tsai's 4 and 34 (paper §2); n = 1..4 are also checked against
-    // the brute force above; n = 5, 6 are the values printed in the README.
+    // the brute force above; n = 5, 6 are the values printed in docs/method.md.
     let counts: Vec<usize> = (1..=6).map(|n| structures::enumerate(n).len()).collect();
     assert_eq!(counts, vec![1, 4, 34, 442, 7670, 165476]);
 }

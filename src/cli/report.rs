@@ -746,7 +746,7 @@ pub fn run_verdicts(v: &crate::verify::Verification, run: &str) -> String {
         );
     }
     if !v.plant.is_ideal() {
-        s += "plant: realistic (friction, encoders, latency, inertia mismatch; see the README)\n\n";
+        s += "plant: realistic (friction, encoders, latency, inertia mismatch; see docs/physics.md)\n\n";
     }
     let own: Vec<_> = v.verdicts.iter().filter(|x| x.concerns(run)).collect();
     if own.is_empty() {

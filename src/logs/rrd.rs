@@ -365,8 +365,10 @@ fn blueprint(
     lines: &std::collections::BTreeSet<usize>,
 ) -> rerun::blueprint::Blueprint {
     use rerun::blueprint::{
-        Blueprint, ContainerLike, Grid, Horizontal, TextDocumentView, TimeSeriesView, Vertical,
+        Blueprint, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel,
+        TextDocumentView, TimePanel, TimeSeriesView, Vertical,
     };
+    use rerun::external::re_sdk_types::blueprint::components::PanelState;
     let meshes: Vec<ContainerLike> = lines
         .iter()
         .map(|k| {
@@ -400,6 +402,11 @@ fn blueprint(
     )
     .with_auto_layout(false)
     .with_auto_views(false)
+    // The views get the window: the blueprint tree, the selection and the streams stay
+    // one click away (collapsed panels; the time bar stays).
+    .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
+    .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
+    .with_time_panel(TimePanel::new().with_state(PanelState::Collapsed))
 }
 
 fn transform(x: &Isometry3<f64>) -> rerun::Transform3D {

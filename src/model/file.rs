@@ -126,7 +126,8 @@ pub struct MotorsSection {
     pub input_inertia: Vec<f64>,
     /// Direction of motor k's torque on its input link, +1 or -1 along the link's axis.
     pub direction: Vec<i32>,
-    /// Largest torque of each motor, N m (default 1 N m each).
+    /// Largest torque of each motor, N m (default: from the URDF's `effort` limits, else
+    /// 1 N m each; see `Model::ratings`).
     pub torque_max: Option<Vec<f64>>,
     /// Preload as a fraction of the largest torque (default 0.05, at most 0.10).
     #[serde(default = "default_preload")]

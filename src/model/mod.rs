@@ -117,7 +117,7 @@ pub fn parse_in(text: &str, base: &Path) -> Result<Model> {
     let file: ModelFile = toml::from_str(text).map_err(|e| {
         InputError::new(format!("malformed model file: {}", e.message().trim()))
             .field(toml_location(text, e.span()))
-            .fix("see the model file format in README.md")
+            .fix("see the model file format in docs/models.md")
     })?;
     validate(file, base)
 }

@@ -39,7 +39,7 @@ use serde::{Deserialize, Serialize};
 pub enum WheelKind {
     /// External spur gear.
     Spur,
-    /// Bevel gear (shaft angle 90 degrees).
+    /// Bevel gear (any shaft angle from 10 to 170 degrees).
     Bevel,
 }
 
