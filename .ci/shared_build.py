@@ -6,7 +6,8 @@ must compile no dependency again, only rbr's own targets. This script builds bot
 `--message-format=json` (the second build reuses the first when the check holds, so it costs
 nothing extra before `cargo test --release`) and compares the dependency artifacts: every
 artifact of a non-workspace package in the test build must be one of the release build's
-(file names carry cargo's metadata hash, which changes with the features).
+(file names carry cargo's metadata hash, which changes with the features), and none of
+them may be compiled by the test build (cargo reports each artifact as fresh or not).
 
 Exit 0 when they are shared, 1 naming each dependency built differently. `--self-test` checks
 the comparison itself on a case where it must fail and one where it must pass.
@@ -17,8 +18,11 @@ import sys
 
 
 def artifacts(lines, members):
-    """{(package id, target name, kind): sorted file names} of non-member artifacts."""
-    out = {}
+    """[(package id, target name, kinds, file names, fresh)] of non-member artifacts.
+
+    A package may be built more than once (for a build script on the host and for the
+    target, or with other features), so each artifact is kept, not one per package."""
+    out = []
     for line in lines:
         line = line.strip()
         if not line.startswith("{"):
@@ -26,38 +30,54 @@ def artifacts(lines, members):
         msg = json.loads(line)
         if msg.get("reason") != "compiler-artifact" or msg["package_id"] in members:
             continue
-        key = (msg["package_id"], msg["target"]["name"], ",".join(msg["target"]["kind"]))
-        out[key] = sorted(msg["filenames"])
+        out.append((msg["package_id"], msg["target"]["name"], ",".join(msg["target"]["kind"]),
+                    tuple(sorted(msg["filenames"])), bool(msg.get("fresh"))))
     return out
 
 
 def differences(build, test):
-    """Dependency artifacts of the test build that the release build does not have."""
+    """Dependency artifacts of the test build that it compiled (not fresh) or that the
+    release build does not have (other file names: other features or profile)."""
+    built = {a[:4] for a in build}
     return [
-        f"{pid} ({name}, {kind}): test build {files}, release build {build.get((pid, name, kind))}"
-        for (pid, name, kind), files in sorted(test.items())
-        if build.get((pid, name, kind)) != files
+        f"{pid} ({name}, {kind}): {'compiled again' if not fresh else 'not in the release build'}: {list(files)}"
+        for (pid, name, kind, files, fresh) in test
+        if not fresh or (pid, name, kind, files) not in built
     ]
 
 
 def self_test():
-    def msg(pid, files):
+    def msg(pid, files, fresh=True, kind="lib"):
         return json.dumps({
             "reason": "compiler-artifact",
             "package_id": pid,
-            "target": {"name": pid.split()[0], "kind": ["lib"]},
+            "target": {"name": pid.split()[0], "kind": [kind]},
             "filenames": files,
+            "fresh": fresh,
         })
 
-    build = [msg("serde 1.0", ["libserde-aaaa.rlib"]), msg("rbr 0.1", ["librbr-1.rlib"])]
-    same = [msg("serde 1.0", ["libserde-aaaa.rlib"]), msg("rbr 0.1", ["librbr-2.rlib"])]
-    other = [msg("serde 1.0", ["libserde-bbbb.rlib"])]
-    extra = [msg("tempfile 3", ["libtempfile-cccc.rlib"])]
+    build = [msg("serde 1.0", ["libserde-aaaa.rlib"], False),
+             msg("serde 1.0", ["libserde-hhhh.rlib"], False),
+             msg("rbr 0.1", ["librbr-1.rlib"], False)]
     members = {"rbr 0.1"}
     b = artifacts(build, members)
-    assert differences(b, artifacts(same, members)) == [], "a rebuilt member is allowed"
-    assert len(differences(b, artifacts(other, members))) == 1, "other features must fail"
-    assert len(differences(b, artifacts(extra, members))) == 1, "an extra dependency must fail"
+    cases = {
+        "a member compiled again is allowed":
+            ([msg("serde 1.0", ["libserde-aaaa.rlib"]), msg("rbr 0.1", ["librbr-2.rlib"], False)], 0),
+        "both builds of a package built twice, reused":
+            ([msg("serde 1.0", ["libserde-hhhh.rlib"]), msg("serde 1.0", ["libserde-aaaa.rlib"])], 0),
+        "other features: other file names":
+            ([msg("serde 1.0", ["libserde-bbbb.rlib"])], 1),
+        "one of a package's two builds changed":
+            ([msg("serde 1.0", ["libserde-aaaa.rlib"]), msg("serde 1.0", ["libserde-cccc.rlib"])], 1),
+        "the same files, compiled again":
+            ([msg("serde 1.0", ["libserde-aaaa.rlib"], False)], 1),
+        "an extra dependency":
+            ([msg("tempfile 3", ["libtempfile-dddd.rlib"], False)], 1),
+    }
+    for what, (test, expected) in cases.items():
+        found = len(differences(b, artifacts(test, members)))
+        assert found == expected, f"self-test: {what}: {found} differences, expected {expected}"
 
 
 def cargo_json(args):

@@ -57,13 +57,15 @@ enum Command {
         output: Option<PathBuf>,
     },
     /// Design, lay out and simulate a model: every scenario, then the conditions and the
-    /// verdict table. Exit 0 if no verdict fails (each holds or is not applicable, with its
-    /// reason), 1 if one fails or a run stops, 2 on bad input.
+    /// verdict table. Exit 0 if no required verdict fails (each holds, is not applicable with
+    /// its reason, or is only reported: the model's [verify] table) and no run stops, 1 if
+    /// one fails or a run stops, 2 on bad input.
     Verify {
         /// Model file (TOML); default: the paper's 3-dof example, models/chen-yao-3dof.toml.
         model: Option<PathBuf>,
         /// Print the whole verification as JSON: conditions, every run's figures and the
-        /// verdicts (name, state, figure, bound, unit, detail, reason, runs, meshes).
+        /// verdicts (id, name, required, state, figure, bound, unit, detail, reason, runs,
+        /// meshes); the schema: `rbr schema verify`.
         #[arg(long)]
         json: bool,
         /// Inject a fault into the plant (the controller is not told), repeatable: a
@@ -274,8 +276,17 @@ fn with_progress<T>(work: impl FnOnce(&dyn Fn(&str)) -> T) -> T {
         .expect("a valid template")
         .progress_chars("=> "),
     );
+    /// Stops the bar's updates when dropped: after the work, or while a panic unwinds
+    /// (the scope then joins the updating thread before the panic goes on).
+    struct Stop<'a>(&'a std::sync::atomic::AtomicBool);
+    impl Drop for Stop<'_> {
+        fn drop(&mut self) {
+            self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
     let finished = std::sync::atomic::AtomicBool::new(false);
-    std::thread::scope(|s| {
+    let out = std::thread::scope(|s| {
+        let _stop = Stop(&finished);
         s.spawn(|| {
             while !finished.load(std::sync::atomic::Ordering::Relaxed) {
                 let (taken, planned) = rbr::sim::progress::steps();
@@ -284,14 +295,14 @@ fn with_progress<T>(work: impl FnOnce(&dyn Fn(&str)) -> T) -> T {
                 std::thread::sleep(std::time::Duration::from_millis(100));
             }
         });
-        let out = work(&|line| {
+        work(&|line| {
             bar.println(stamp(line));
             bar.set_message(line.to_string());
-        });
-        finished.store(true, std::sync::atomic::Ordering::Relaxed);
-        bar.finish_and_clear();
-        out
-    })
+        })
+    });
+    // The updating thread has ended with the scope: nothing draws after this.
+    bar.finish_and_clear();
+    out
 }
 
 /// Close the logs, print the verification (or why it stopped) and turn failing verdicts
@@ -323,24 +334,30 @@ fn finish(
         }
     }
     if v.passed() {
-        Ok(())
-    } else {
-        let failed: Vec<&str> = v
-            .verdicts
-            .iter()
-            .filter(|x| x.required && x.fails())
-            .map(|x| x.name.as_str())
-            .collect();
-        Err(Failure::Verdict(format!(
-            "verdicts failing: {}",
-            failed.join(", ")
-        )))
+        return Ok(());
     }
+    let failed: Vec<String> = v
+        .verdicts
+        .iter()
+        .filter(|x| x.required && x.fails())
+        .map(|x| format!("{} [{}]", x.name, x.id))
+        .collect();
+    let stopped = v.stopped_runs();
+    let mut why = Vec::new();
+    if !failed.is_empty() {
+        why.push(format!("verdicts failing: {}", failed.join(", ")));
+    }
+    if !stopped.is_empty() {
+        why.push(format!("runs stopped: {}", stopped.join("; ")));
+    }
+    Err(Failure::Verdict(why.join("\n")))
 }
 
-/// Read a model; what its URDF was accepted with goes to stderr as warnings.
+/// Read a model and check its `[verify]` policy; what its URDF was accepted with goes to
+/// stderr as warnings.
 fn load_model(path: &std::path::Path) -> Result<model::Model, InputError> {
     let m = model::load(path)?;
+    rbr::verify::Policy::from_section(&m.verify, &m.path)?;
     for w in m.reading.iter().flat_map(|r| &r.warnings) {
         eprintln!("warning: {w}");
     }

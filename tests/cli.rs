@@ -723,6 +723,10 @@ fn a_bad_verify_policy_exits_2_naming_the_field_before_any_run() {
             &["verify.bound.speed", "unknown verdict"],
         ),
         ("[verify]\ngate = [\"fail-safe\"]", &["gate"]),
+        (
+            "[verify]\nrequire = []",
+            &["verify.require", "lists no verdict"],
+        ),
     ] {
         let (dir, path) = paper_urdf_model_with(policy);
         let logs = dir.path().join("logs");
@@ -734,12 +738,26 @@ fn a_bad_verify_policy_exits_2_naming_the_field_before_any_run() {
         ]);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{policy}: {err}");
-        assert!(err.contains(path.to_str().unwrap()), "names the file: {err}");
+        assert!(
+            err.contains(path.to_str().unwrap()),
+            "names the file: {err}"
+        );
         for n in needles {
             assert!(err.contains(n), "{policy}: `{n}` not in: {err}");
         }
         assert!(stdout(&o).is_empty(), "{policy}: {}", stdout(&o));
         assert!(!logs.exists(), "{policy}: no run, no logs");
+        // `rbr design` reads the same model and refuses it the same way, writing nothing.
+        let out = dir.path().join("out");
+        let o = rbr(&[
+            "design",
+            path.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{policy}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needles[0]), "{policy}: {}", stderr(&o));
+        assert!(!out.exists(), "{policy}: nothing written");
     }
 }
 
@@ -754,7 +772,14 @@ fn a_verify_policy_chooses_what_gates_and_the_bounds() {
                  bound = { error-ratio = \"1e-6 ×\", fail-safe = \"1e6 x\", structure-matrix = \"2 %\" }";
     let (_dir, path) = paper_urdf_model_with(loose);
     let path = path.to_str().unwrap();
-    let o = rbr(&["verify", path, "--inject", "backlash:0", "--json", "--no-log"]);
+    let o = rbr(&[
+        "verify",
+        path,
+        "--inject",
+        "backlash:0",
+        "--json",
+        "--no-log",
+    ]);
     let list = verdicts(&o);
     exits_by_the_verdicts(&o, &list);
     let baseline = verdict(&list, "baseline loses contact");
@@ -762,19 +787,34 @@ fn a_verify_policy_chooses_what_gates_and_the_bounds() {
     assert_eq!(baseline["required"], false, "{baseline}");
     assert_eq!(baseline["id"], "baseline");
     let ratio = verdict(&list, "baseline error / RBR error");
-    assert_eq!((ratio["bound"].as_f64(), &ratio["state"]), (Some(1e-6), &"holds".into()), "{ratio}");
+    assert_eq!(
+        (ratio["bound"].as_f64(), &ratio["state"]),
+        (Some(1e-6), &"holds".into()),
+        "{ratio}"
+    );
     let safe = verdict(&list, "fail-safe");
-    assert_eq!((safe["bound"].as_f64(), &safe["state"]), (Some(1e6), &"holds".into()), "{safe}");
-    assert_eq!(verdict(&list, "structure matrix")["bound"].as_f64(), Some(0.02));
+    assert_eq!(
+        (safe["bound"].as_f64(), &safe["state"]),
+        (Some(1e6), &"holds".into()),
+        "{safe}"
+    );
+    assert_eq!(
+        verdict(&list, "structure matrix")["bound"].as_f64(),
+        Some(0.02)
+    );
     for x in &list {
         assert_eq!(x["required"], x["id"] != "baseline", "{x}");
     }
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     // The same policy gating the baseline: exit 1, and the text table says which gate.
-    let (_dir, strict) = paper_urdf_model_with(
-        "[verify]\nrequire = [\"baseline\"]",
-    );
-    let o = rbr(&["verify", strict.to_str().unwrap(), "--inject", "backlash:0", "--no-log"]);
+    let (_dir, strict) = paper_urdf_model_with("[verify]\nrequire = [\"baseline\"]");
+    let o = rbr(&[
+        "verify",
+        strict.to_str().unwrap(),
+        "--inject",
+        "backlash:0",
+        "--no-log",
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let text = stdout(&o);
     let row = |name: &str| {
@@ -783,10 +823,21 @@ fn a_verify_policy_chooses_what_gates_and_the_bounds() {
             .unwrap_or_else(|| panic!("no row {name} in:\n{text}"))
             .to_string()
     };
-    assert!(row("baseline loses contact").ends_with("required"), "{text}");
+    assert!(
+        row("baseline loses contact").ends_with("required"),
+        "{text}"
+    );
     assert!(row("fail-safe").ends_with("reported"), "{text}");
-    assert!(stderr(&o).contains("verdicts failing: baseline loses contact"), "{}", stderr(&o));
-    assert!(!stderr(&o).contains("fail-safe"), "a reported verdict does not gate: {}", stderr(&o));
+    assert!(
+        stderr(&o).contains("verdicts failing: baseline loses contact"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        !stderr(&o).contains("fail-safe"),
+        "a reported verdict does not gate: {}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -801,20 +852,27 @@ fn progress_is_a_bar_on_a_terminal_and_timestamped_lines_off_it() {
     let err = stderr(&o);
     let phases: Vec<&str> = err.lines().filter(|l| l.starts_with('[')).collect();
     assert!(
-        phases.iter().any(|l| l.contains(" s] reversal: 0.850 s simulated")),
+        phases
+            .iter()
+            .any(|l| l.contains(" s] reversal: 0.850 s simulated")),
         "{err}"
     );
     assert!(!err.contains("steps planned"), "no bar in a log: {err}");
     // On a terminal (a pseudo-terminal from util-linux's `script`): the bar as well.
-    let Ok(script) = Command::new("script")
-        .args(["-q", "-e", "-c"])
-        .arg(format!("{RBR} {}", args.join(" ")))
-        .arg("/dev/null")
-        .output()
-    else {
-        eprintln!("no `script` here: skipping the terminal half");
-        return;
+    let in_terminal = |command: &str| {
+        Command::new("script")
+            .args(["-q", "-e", "-c", command, "/dev/null"])
+            .output()
     };
+    if !in_terminal("true").is_ok_and(|o| o.status.success()) {
+        eprintln!("no pseudo-terminal from `script` here: skipping the terminal half");
+        return;
+    }
+    let quoted: Vec<String> = std::iter::once(RBR)
+        .chain(args)
+        .map(|a| format!("'{}'", a.replace('\'', "'\\''")))
+        .collect();
+    let script = in_terminal(&quoted.join(" ")).expect("script");
     let screen = stdout(&script);
     assert_eq!(script.status.code(), Some(0), "{screen}");
     assert!(

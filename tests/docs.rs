@@ -103,12 +103,19 @@ fn broken_links(file: &Path, text: &str) -> Vec<String> {
                 dir.join(path)
             };
             if !target_file.exists() {
-                broken.push(format!("{}: {target}: no file {}", file.display(), target_file.display()));
+                broken.push(format!(
+                    "{}: {target}: no file {}",
+                    file.display(),
+                    target_file.display()
+                ));
             } else if !anchor.is_empty()
                 && target_file.extension().is_some_and(|x| x == "md")
                 && !anchors(&read(&target_file)).contains(anchor)
             {
-                broken.push(format!("{}: {target}: no heading #{anchor}", file.display()));
+                broken.push(format!(
+                    "{}: {target}: no heading #{anchor}",
+                    file.display()
+                ));
             }
         }
     }
@@ -124,9 +131,13 @@ fn every_relative_link_resolves() {
     assert!(broken.is_empty(), "broken links:\n{}", broken.join("\n"));
     // And the check finds a missing file and a missing heading.
     let readme = Path::new(ROOT).join("README.md");
-    let made_up = "See [the physics](docs/no-such-page.md) and [speed](docs/speed.md#no-such-heading).";
+    let made_up =
+        "See [the physics](docs/no-such-page.md) and [speed](docs/speed.md#no-such-heading).";
     assert_eq!(broken_links(&readme, made_up).len(), 2, "{made_up}");
-    assert_eq!(slug(" Verdicts and their bounds"), "verdicts-and-their-bounds");
+    assert_eq!(
+        slug(" Verdicts and their bounds"),
+        "verdicts-and-their-bounds"
+    );
     assert_eq!(slug("`rbr verify --json`"), "rbr-verify---json");
 }
 
@@ -155,10 +166,16 @@ fn rbr_flags() -> Vec<(String, BTreeSet<String>)> {
     std::iter::once("")
         .chain(SUBCOMMANDS)
         .map(|sub| {
-            let args: Vec<&str> = [sub, "--help"].into_iter().filter(|a| !a.is_empty()).collect();
+            let args: Vec<&str> = [sub, "--help"]
+                .into_iter()
+                .filter(|a| !a.is_empty())
+                .collect();
             let o = Command::new(RBR).args(&args).output().expect("rbr --help");
             assert!(o.status.success(), "rbr {sub} --help");
-            (sub.to_string(), flags_in(&String::from_utf8_lossy(&o.stdout)))
+            (
+                sub.to_string(),
+                flags_in(&String::from_utf8_lossy(&o.stdout)),
+            )
         })
         .collect()
 }
@@ -204,12 +221,17 @@ fn unknown_flags(name: &str, text: &str, known: &[(String, BTreeSet<String>)]) -
                 *w == "rbr" || w.ends_with("/rbr") || *w == "--" && words.first() == Some(&"cargo")
             });
             let Some(start) = start else { continue };
-            let Some(sub) = words.get(start + 1).copied() else { continue };
+            let Some(sub) = words.get(start + 1).copied() else {
+                continue;
+            };
             let Some(own) = of(sub) else { continue };
             let global = of("").expect("rbr --help");
             for f in words[start + 2..].iter().flat_map(|w| flags_in(w)) {
                 if !own.contains(&f) && !global.contains(&f) {
-                    unknown.push(format!("{name}: `{}`: rbr {sub} has no {f}", command.trim()));
+                    unknown.push(format!(
+                        "{name}: `{}`: rbr {sub} has no {f}",
+                        command.trim()
+                    ));
                 }
             }
         }
@@ -227,13 +249,27 @@ fn every_rbr_flag_the_docs_mention_exists() {
     assert!(unknown.is_empty(), "{}", unknown.join("\n"));
     // And the check finds a made-up flag in a command, in a fenced block and alone.
     let made_up = "Run `rbr verify --no-log --fast` or\n```sh\ncargo run --release -- design m.toml --svg\n```\nwith `--turbo`.";
-    assert_eq!(unknown_flags("made-up", made_up, &known).len(), 3, "{made_up}");
-    assert!(unknown_flags("ok", "`rbr verify --no-log` `cargo build --release`", &known).is_empty());
+    assert_eq!(
+        unknown_flags("made-up", made_up, &known).len(),
+        3,
+        "{made_up}"
+    );
+    assert!(
+        unknown_flags(
+            "ok",
+            "`rbr verify --no-log` `cargo build --release`",
+            &known
+        )
+        .is_empty()
+    );
 }
 
 /// `rbr schema OUTPUT`.
 fn schema(output: &str) -> String {
-    let o = Command::new(RBR).args(["schema", output]).output().expect("rbr schema");
+    let o = Command::new(RBR)
+        .args(["schema", output])
+        .output()
+        .expect("rbr schema");
     assert!(o.status.success(), "rbr schema {output}");
     String::from_utf8(o.stdout).expect("UTF-8")
 }
@@ -310,12 +346,21 @@ fn documented_fields(text: &str, command: &str) -> Vec<String> {
 #[test]
 fn every_documented_json_field_is_in_the_schema() {
     let page = read(&Path::new(ROOT).join("docs/cli.md"));
-    for (output, command) in [("verify", "rbr verify --json"), ("design", "rbr design --json")] {
+    for (output, command) in [
+        ("verify", "rbr verify --json"),
+        ("design", "rbr design --json"),
+    ] {
         let schema: serde_json::Value = serde_json::from_str(&schema(output)).unwrap();
         let fields = documented_fields(&page, command);
-        assert!(fields.len() >= 5, "docs/cli.md documents `{command}` in a table: {fields:?}");
+        assert!(
+            fields.len() >= 5,
+            "docs/cli.md documents `{command}` in a table: {fields:?}"
+        );
         let missing: Vec<&String> = fields.iter().filter(|f| !has_field(&schema, f)).collect();
-        assert!(missing.is_empty(), "docs/cli.md documents fields of `{command}` that it does not have: {missing:?}");
+        assert!(
+            missing.is_empty(),
+            "docs/cli.md documents fields of `{command}` that it does not have: {missing:?}"
+        );
         // And the check finds a made-up field.
         assert!(!has_field(&schema, "verdicts[].pass") && !has_field(&schema, "no_such_field"));
     }
@@ -325,7 +370,10 @@ fn every_documented_json_field_is_in_the_schema() {
 fn python() -> Option<std::ffi::OsString> {
     let p = std::env::var_os("RBR_PYTHON");
     if p.is_none() {
-        assert!(std::env::var_os("CI").is_none(), "CI must set RBR_PYTHON (see .ci/run)");
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must set RBR_PYTHON (see .ci/run)"
+        );
         eprintln!("RBR_PYTHON not set: skipping the schema validation (run .ci/run for it)");
     }
     p
@@ -341,8 +389,12 @@ fn validates(python: &std::ffi::OsStr, output: &str, json: &str, dir: &Path) -> 
         .arg(&file)
         .output()
         .expect("run python");
-    let text = String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr);
-    assert!(matches!(o.status.code(), Some(0 | 1)), "check_schema.py: {text}");
+    let text =
+        String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr);
+    assert!(
+        matches!(o.status.code(), Some(0 | 1)),
+        "check_schema.py: {text}"
+    );
     (o.status.success(), text)
 }
 
@@ -373,9 +425,17 @@ fn real_outputs_validate_against_the_committed_schemas() {
         "--no-log",
     ]);
     let mut outputs = vec![("verify", verify.clone()), ("verify", simulate)];
-    for model in ["chen-yao-3dof", "chen-yao-3dof-mp", "so101-3dof", "double-pendulum"] {
+    for model in [
+        "chen-yao-3dof",
+        "chen-yao-3dof-mp",
+        "so101-3dof",
+        "double-pendulum",
+    ] {
         let m = Path::new(ROOT).join(format!("models/{model}.toml"));
-        outputs.push(("design", rbr_json(&["design", m.to_str().unwrap(), "--json"])));
+        outputs.push((
+            "design",
+            rbr_json(&["design", m.to_str().unwrap(), "--json"]),
+        ));
     }
     for (output, json) in &outputs {
         let (ok, text) = validates(&python, output, json, dir.path());
@@ -387,5 +447,73 @@ fn real_outputs_validate_against_the_committed_schemas() {
     bad["verdicts"][0]["state"] = "passes".into();
     bad.as_object_mut().unwrap().remove("dt");
     let (ok, text) = validates(&python, "verify", &bad.to_string(), dir.path());
-    assert!(!ok && text.contains("'passes'") && text.contains("'dt'"), "{text}");
+    assert!(
+        !ok && text.contains("'passes'") && text.contains("'dt'"),
+        "{text}"
+    );
+}
+
+/// The rows of docs/ci.md's verdict table: (id, default bound cell, settable cell).
+fn policy_rows(text: &str) -> Vec<(String, String, String)> {
+    split_fences(text)
+        .0
+        .iter()
+        .filter(|l| l.starts_with("| `"))
+        .map(|l| {
+            let cells: Vec<&str> = l.split('|').map(str::trim).collect();
+            (
+                cells[1].trim_matches('`').to_string(),
+                cells[4].to_string(),
+                cells[5].to_string(),
+            )
+        })
+        .collect()
+}
+
+/// Where docs/ci.md's table disagrees with the verdicts' kinds (ids in order, default
+/// bounds, which bounds a policy may set).
+fn policy_table_errors(text: &str) -> Vec<String> {
+    let rows = policy_rows(text);
+    let ids: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
+    let kinds: Vec<&str> = rbr::verify::KINDS.iter().map(|k| k.id).collect();
+    let mut errors = Vec::new();
+    if ids != kinds {
+        errors.push(format!("ids {ids:?}, the verdicts' {kinds:?}"));
+    }
+    for (k, (id, bound, settable)) in rbr::verify::KINDS.iter().zip(&rows) {
+        let number = if k.unit == "%" {
+            100.0 * k.bound
+        } else {
+            k.bound
+        };
+        if !bound.contains(&format!("{number} ")) {
+            errors.push(format!(
+                "{id}: default bound `{bound}`, the code's {number} {}",
+                k.unit
+            ));
+        }
+        if settable.starts_with("yes") != k.adjustable {
+            errors.push(format!(
+                "{id}: settable `{settable}`, the code's {}",
+                k.adjustable
+            ));
+        }
+    }
+    errors
+}
+
+#[test]
+fn the_policy_table_is_that_of_the_verdicts() {
+    let text = read(&Path::new(ROOT).join("docs/ci.md"));
+    let errors = policy_table_errors(&text);
+    assert!(errors.is_empty(), "docs/ci.md: {}", errors.join("; "));
+    // And the check finds a wrong default bound and a wrong settable cell.
+    let wrong = text.replace("| ≤ 2 × | yes (×) |", "| ≤ 3 × | no |");
+    assert_ne!(wrong, text, "the fail-safe row as written");
+    assert_eq!(
+        policy_table_errors(&wrong).len(),
+        2,
+        "{:?}",
+        policy_table_errors(&wrong)
+    );
 }

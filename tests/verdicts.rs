@@ -1,5 +1,7 @@
 //! Verdicts that can come out either way, shown on synthetic run statistics.
 
+mod common;
+
 use rbr::sim::RunStats;
 use rbr::verify::{
     ACCELERATION, Alternative, CAPACITY, ERROR_RATIO, FAIL_SAFE, MeshNames, Probes,
@@ -285,4 +287,32 @@ fn capacity_fails_when_a_design_the_match_did_not_choose_is_better() {
         rbr::train::matching::usable_text(0.0),
         "none (the accelerations span fewer than every direction)"
     );
+}
+
+#[test]
+fn a_stopped_run_fails_the_verification_whatever_the_policy_reports() {
+    let mech = common::mechanism("chen-yao-3dof");
+    let mut v = rbr::verify::simulate(
+        &mech,
+        rbr::verify::Scenario::Reversal,
+        &rbr::sim::Faults::default(),
+        &rbr::sim::Plant::ideal(),
+        &rbr::verify::Policy::default(),
+        &|_| {},
+        None,
+    )
+    .unwrap();
+    assert!(v.passed() && v.stopped_runs().is_empty());
+    // Every verdict reported only, and the run stopped: still not passed.
+    for x in &mut v.verdicts {
+        x.required = false;
+    }
+    assert!(v.passed(), "reported verdicts do not gate");
+    v.tracking.as_mut().unwrap().reversal.stopped =
+        Some("the rate of gear `g` is 1e6 rad/s".into());
+    assert_eq!(
+        v.stopped_runs(),
+        ["reversal: the rate of gear `g` is 1e6 rad/s"]
+    );
+    assert!(!v.passed());
 }

@@ -71,7 +71,8 @@ fn arms(c: &mut Criterion) {
         "ur5e-3dof",
         "ur5e",
     ] {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
             .join("models")
             .join(format!("{name}.toml"));
         let model = rbr::model::load(&path).expect("shipped model");
@@ -96,7 +97,8 @@ fn arms(c: &mut Criterion) {
 /// The mechanism `rbr verify` simulates for a shipped model: the gear-aware match applied,
 /// the train laid out, prepared with the default conditions.
 fn verified(name: &str) -> (rbr::model::Model, rbr::design::Design, rbr::sim::Prepared) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
         .join("models")
         .join(format!("{name}.toml"));
     let model = rbr::model::load(&path).expect("shipped model");

@@ -128,7 +128,9 @@ pub struct ArmLink {
 }
 
 /// A pose as written in URDF: translation (m) and roll-pitch-yaw (rad).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema,
+)]
 pub struct Pose {
     /// m.
     pub xyz: [f64; 3],

@@ -17,7 +17,9 @@ use std::path::Path;
 
 /// What to do with links that hang off the chain through a moving joint: past the tip
 /// (a gripper, its jaws) or beside the chain.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum BeyondTip {
     /// Lumped into the body they hang from, at their joints' zero position (default).

@@ -18,7 +18,9 @@ pub use crate::spec::MAX_DOF;
 pub const AXIS_LETTERS: [&str; MAX_DOF] = ["g", "s", "e", "w", "p", "f"];
 
 /// The joints one transmission line drives: rows `first..=last` of its column (0-based).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, schemars::JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, schemars::JsonSchema,
+)]
 pub struct LineSpan {
     /// Joint whose axis carries the motor (first non-zero row).
     pub first: usize,

@@ -630,7 +630,7 @@ pub fn track(
     allocation: Allocation,
     duration: f64,
 ) -> Result<RunStats, Divergence> {
-    super::progress::plan(duration / prepared.dt);
+    super::progress::extend(duration / prepared.dt);
     let mut tracker = Tracker::new(prepared, trajectory, allocation);
     tracker.run(duration, &mut |_| {})?;
     Ok(tracker.stats())

@@ -24,22 +24,22 @@ mod verdicts;
 
 use crate::design::Design;
 use crate::logs::LogBook;
-use crate::sim::{self, Conditions, Divergence, Prepared};
+use crate::sim::{self, Conditions, Divergence, Prepared, RunStats};
 use crate::train;
 use crate::train::mechanism::Mechanism;
+pub use policy::{Policy, Rule};
 pub use scenarios::{
     Probes, REVERSAL_TORQUE, ReversalPlan, Structure, Tracking, accel, reversal_plan, structure,
-    tracking,
+    tracking, tracking_on, tracking_steps,
 };
 use serde::Serialize;
-use verdicts::{Kind, verdicts};
-pub use policy::{Policy, Rule};
 pub use verdicts::{
-    ACCELERATION, BACKLASH_FREE, BASELINE_LOSES_CONTACT, CAPACITY, ERROR_RATIO, FAIL_SAFE, KINDS, Kind as VerdictKind,
+    ACCELERATION, BACKLASH_FREE, BASELINE_LOSES_CONTACT, CAPACITY, ERROR_RATIO, FAIL_SAFE, KINDS,
     MeshNames, NAMES, REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Verdict,
-    acceleration as acceleration_verdict, backlash_free, capacity as capacity_verdict,
-    error_ratio, fail_safe, structure_matrix as structure_verdict,
+    acceleration as acceleration_verdict, backlash_free, capacity as capacity_verdict, error_ratio,
+    fail_safe, structure_matrix as structure_verdict,
 };
+use verdicts::{Kind, verdicts};
 
 /// The scenarios `rbr simulate` runs one of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -207,7 +207,19 @@ pub fn verify(
     progress(&describe(&p));
     let mut v = Verification::new(&p);
     v.gear_match = gear_match;
-    let t = tracking(&p, true, true, progress, logs)?;
+    let plan = reversal_plan(&p);
+    // Every run's steps, for the progress bar: the tracking runs, the free and held probes
+    // per motor, and the capacity alternatives' free probes (their count as `alternatives`
+    // makes them, their steps estimated by this train's).
+    let motors = p.mech.train.motors.len() as f64;
+    let free_probe = sim::probe_steps(&p, None);
+    let alternatives_count = f64::from(u8::from(v.gear_match.is_some())) + 2.0 * motors + 1.0;
+    sim::progress::plan_up_front(
+        tracking_steps(&p, plan.duration, true, true)
+            + motors * (free_probe + sim::probe_steps(&p, Some(&sim::Hold::new(&p))))
+            + alternatives_count * motors * free_probe,
+    );
+    let t = tracking_on(&p, plan, true, true, progress, logs)?;
     v.reversal = Some(t.plan.clone());
     v.tracking = Some(t);
     progress("accel and structure probes");
@@ -543,10 +555,39 @@ impl Verification {
         }
     }
 
-    /// Whether no required verdict fails (each holds, is not applicable, or is only
-    /// reported).
+    /// Whether no run stopped and no required verdict fails (each holds, is not
+    /// applicable, or is only reported). A stopped run fails the verification whatever the
+    /// policy reports: its verdicts were drawn from a run that did not finish.
     pub fn passed(&self) -> bool {
-        !self.verdicts.iter().any(|v| v.required && v.fails())
+        self.stopped_runs().is_empty() && !self.verdicts.iter().any(|v| v.required && v.fails())
+    }
+
+    /// The tracking runs that stopped (diverged, or were interrupted), each as `run: why`.
+    pub fn stopped_runs(&self) -> Vec<String> {
+        let Some(t) = &self.tracking else {
+            return Vec::new();
+        };
+        let per_motor = |runs: &Option<Vec<RunStats>>, name: &str| -> Vec<(String, RunStats)> {
+            runs.iter()
+                .flatten()
+                .enumerate()
+                .map(|(k, r)| (format!("{name} {}", k + 1), r.clone()))
+                .collect()
+        };
+        std::iter::once(("reversal".to_string(), t.reversal.clone()))
+            .chain(t.conventional.clone().map(|r| ("conventional".into(), r)))
+            .chain(
+                t.conventional_without_backlash
+                    .clone()
+                    .map(|r| ("conventional without backlash".into(), r)),
+            )
+            .chain(per_motor(&t.failures, "failure of motor"))
+            .chain(per_motor(
+                &t.failure_baselines,
+                "conventional drive of the lines remaining without motor",
+            ))
+            .filter_map(|(name, r)| r.stopped.map(|why| format!("{name}: {why}")))
+            .collect()
     }
 }
 

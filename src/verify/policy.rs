@@ -5,11 +5,10 @@
 use super::verdicts::{KINDS, Kind};
 use crate::error::InputError;
 use crate::model::VerifySection;
-use serde::Serialize;
 use std::path::Path;
 
 /// One verdict's rule.
-#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Rule {
     /// The verdict's identifier ([`Kind::id`]).
     pub id: &'static str,
@@ -20,7 +19,7 @@ pub struct Rule {
 }
 
 /// The rules of every verdict, in the order of the verdict table.
-#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Policy {
     /// One rule per verdict kind.
     pub rules: Vec<Rule>,
@@ -96,13 +95,21 @@ impl Policy {
             .as_deref()
             .map(|r| listed("require", r))
             .transpose()?;
+        if require.as_ref().is_some_and(|r| r.is_empty()) {
+            return Err(err(
+                "verify.require".into(),
+                "lists no verdict: the verification could then fail only by a run that stops".into(),
+                "name the verdicts that gate the exit status, e.g. require = [\"backlash-free\"], or leave `require` out to gate on all".into(),
+            ));
+        }
         let report = listed("report", &section.report)?;
-        if let Some(both) = report
+        if let Some((i, both)) = report
             .iter()
-            .find(|id| require.as_ref().is_some_and(|r| r.contains(id)))
+            .enumerate()
+            .find(|(_, id)| require.as_ref().is_some_and(|r| r.contains(id)))
         {
             return Err(err(
-                "verify.report".into(),
+                format!("verify.report[{i}]"),
                 format!("`{both}` is both required and reported"),
                 "list it under `require` (it gates the exit status) or under `report` (it is shown only), not both".into(),
             ));
@@ -143,10 +150,14 @@ fn bound_of(kind: &Kind, value: &toml::Value) -> Result<f64, (String, String)> {
         _ => format!("\"{} ×\"", kind.bound),
     };
     if !kind.adjustable {
+        let fixed = match (kind.unit, kind.at_least) {
+            ("meshes", true) => format!("at least {} mesh losing contact", kind.bound),
+            (unit, _) => format!("{} {unit}", kind.bound),
+        };
         return Err((
             format!(
-                "the bound of `{}` ({} {}) is the claim itself and cannot be changed",
-                kind.id, kind.bound, kind.unit
+                "the bound of `{}` ({fixed}) is the claim itself and cannot be changed",
+                kind.id
             ),
             format!(
                 "remove it; to keep `{}` from gating the exit status, list it under `report`",
@@ -157,7 +168,10 @@ fn bound_of(kind: &Kind, value: &toml::Value) -> Result<f64, (String, String)> {
     let Some(text) = value.as_str() else {
         return Err((
             format!("a bound is written with its unit, got {value}"),
-            format!("write it as a string with the unit {}, e.g. {example}", kind.unit),
+            format!(
+                "write it as a string with the unit {}, e.g. {example}",
+                kind.unit
+            ),
         ));
     };
     let text = text.trim();
@@ -176,12 +190,20 @@ fn bound_of(kind: &Kind, value: &toml::Value) -> Result<f64, (String, String)> {
         other => unit == other,
     };
     if !unit_ok {
-        let what = if kind.unit == "%" { "a deviation in %" } else { "a ratio (× or x)" };
+        let what = if kind.unit == "%" {
+            "a deviation in %"
+        } else {
+            "a ratio (× or x)"
+        };
         return Err((
             format!(
                 "the bound of `{}` is {what}; `{text}` has {}",
                 kind.id,
-                if unit.is_empty() { "no unit".to_string() } else { format!("the unit `{unit}`") }
+                if unit.is_empty() {
+                    "no unit".to_string()
+                } else {
+                    format!("the unit `{unit}`")
+                }
             ),
             format!("write e.g. {example}"),
         ));

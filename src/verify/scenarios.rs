@@ -232,7 +232,33 @@ pub fn tracking(
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Tracking, Divergence> {
-    let plan = reversal_plan(p);
+    tracking_on(p, reversal_plan(p), failures, baseline, progress, logs)
+}
+
+/// Time steps of the runs [`tracking`] makes for a trajectory of `duration` (s): reversal,
+/// the baseline, and for each motor its failure's second half and the conventional drive
+/// of the other lines (the baseline's own run reused for its motor).
+pub fn tracking_steps(p: &Prepared, duration: f64, failures: bool, baseline: bool) -> f64 {
+    let motors = p.mech.train.motors.len() as f64;
+    let runs = 1.0
+        + f64::from(u8::from(baseline))
+        + if failures {
+            motors * 0.5 + (motors - 1.0)
+        } else {
+            0.0
+        };
+    runs * duration / p.dt
+}
+
+/// [`tracking`] on a reversal plan already made.
+pub fn tracking_on(
+    p: &Prepared,
+    plan: ReversalPlan,
+    failures: bool,
+    baseline: bool,
+    progress: &dyn Fn(&str),
+    logs: Option<&LogBook>,
+) -> Result<Tracking, Divergence> {
     let (traj, duration) = (plan.trajectory.clone(), plan.duration);
     let (conv_mech, removed_line) = sim::conventional(&p.mech);
     let motors = p.mech.train.motors.len();
@@ -244,16 +270,7 @@ pub fn tracking(
         .position(|m| m.line == removed_line)
         .expect("the removed line has a motor");
     let half = duration / 2.0;
-    // Steps of every run below: reversal, the baseline, and for each motor its failure's
-    // second half and the conventional drive of the other lines (the baseline's reused).
-    let runs = 1.0
-        + f64::from(u8::from(baseline))
-        + if failures {
-            motors as f64 * 0.5 + (motors - 1) as f64
-        } else {
-            0.0
-        };
-    sim::progress::plan(runs * duration / p.dt);
+    sim::progress::plan(tracking_steps(p, duration, failures, baseline));
     progress(&format!(
         "reversal{}: {duration:.3} s simulated, dt {:.3e} s",
         if baseline { " and conventional" } else { "" },

@@ -31,7 +31,9 @@ pub struct Verdict {
     pub required: bool,
     /// Holds, fails or not applicable.
     pub state: State,
-    /// The measured figure (units in `unit` and `detail`).
+    /// The measured figure (units in `unit` and `detail`); in JSON `null` where it is not a
+    /// finite number (a capacity verdict with no alternative measured).
+    #[schemars(with = "Option<f64>")]
     pub figure: f64,
     /// The bound it is held to.
     pub bound: f64,
@@ -359,9 +361,10 @@ pub fn error_ratio(conventional: &RunStats, rbr: &RunStats, bound: f64) -> Verdi
     )
 }
 
-/// The RBR drive's tracking error must be at most this fraction of the conventional one's
-/// (the error ratio at least its inverse): the drive exists to remove what the backlash
-/// costs, and a drive that removed less than 80 % of it would not be worth its extra line.
+/// The error ratio (conventional error over the RBR drive's) must be at least this: the RBR
+/// drive's error at most a fifth of the conventional one's. The drive exists to remove what
+/// the backlash costs, and a drive that removed less than 80 % of it would not be worth its
+/// extra line.
 pub const ERROR_RATIO_BOUND: f64 = 5.0;
 
 /// Baseline loses contact: where the conventional drive's joint torques reverse, a mesh of
