@@ -261,6 +261,7 @@ fn each_run_log_gets_the_verdicts_drawn_from_that_run() {
         reason: String::new(),
         figure: 0.0,
         bound: 0.0,
+        within_bound: true,
         detail: String::new(),
         runs: runs.iter().map(|r| r.to_string()).collect(),
         unit: "×".into(),

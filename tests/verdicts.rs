@@ -58,6 +58,7 @@ fn backlash_free_holds_only_with_every_mesh_loaded_and_no_event() {
         (2e-5, 4e-5),
     );
     assert!(lost.fails() && lost.figure == 1.0, "a contact loss fails");
+    assert!(ok.within_bound && !lost.within_bound);
     assert_eq!(lost.meshes, ["m2"], "the full list names the mesh");
     assert!(
         lost.detail.contains("line 1: 1 of 2 (most: m2, 1)"),
@@ -78,6 +79,7 @@ fn backlash_free_holds_only_with_every_mesh_loaded_and_no_event() {
         "a mesh that never carries load proves nothing: {}",
         idle.detail
     );
+    assert!(idle.within_bound, "no event: it fails on another condition");
     let calm = backlash_free(
         &run(0, [4.0, 8.0, 3.0], REVERSALS_REQUIRED - 1),
         &preload,
@@ -315,4 +317,18 @@ fn a_stopped_run_fails_the_verification_whatever_the_policy_reports() {
         ["reversal: the rate of gear `g` is 1e6 rad/s"]
     );
     assert!(!v.passed());
+    // A verdict failing with its figure inside the bound is marked in the table.
+    let report = rbr::cli::report::verification(&v);
+    assert!(!report.contains("FAILS*"), "{report}");
+    v.verdicts[0].state = State::Fails;
+    let report = rbr::cli::report::verification(&v);
+    let row = report
+        .lines()
+        .find(|l| l.starts_with("backlash-free"))
+        .unwrap();
+    assert!(row.contains("FAILS*"), "{report}");
+    assert!(
+        report.contains("* the figure is within its bound"),
+        "{report}"
+    );
 }

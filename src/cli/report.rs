@@ -648,18 +648,22 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         .unwrap_or(0)
         .max(7);
     s += &format!(
-        "{:<width$}  {:<5}  {:>18}  {:>18}  {}\n",
+        "{:<width$}  {:<6}  {:>18}  {:>18}  {}\n",
         "verdict", "", "figure", "bound", "gate"
     );
+    let other_condition = |x: &crate::verify::Verdict| x.fails() && x.within_bound;
     for x in &v.verdicts {
         s += &format!(
-            "{:<width$}  {:<5}  {:>18}  {:>18}  {}\n",
+            "{:<width$}  {:<6}  {:>18}  {:>18}  {}\n",
             x.name,
-            state(x),
+            format!("{}{}", state(x), if other_condition(x) { "*" } else { "" }),
             quantity(x.figure, &x.unit),
             quantity(x.bound, &x.unit),
             gate(x)
         );
+    }
+    if v.verdicts.iter().any(other_condition) {
+        s += "* the figure is within its bound; the verdict fails on another of its conditions (a run stopped, a mesh never loaded: its detail says which)\n";
     }
     s += "\n";
     for x in &v.verdicts {

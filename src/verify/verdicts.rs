@@ -37,6 +37,9 @@ pub struct Verdict {
     pub figure: f64,
     /// The bound it is held to.
     pub bound: f64,
+    /// Whether the figure alone is within the bound: a verdict may fail with it inside, on
+    /// another of its conditions (a run stopped, a mesh never loaded; its detail says which).
+    pub within_bound: bool,
     /// What figure and bound mean, with units and the supporting numbers.
     pub detail: String,
     /// Why the verdict is not applicable (empty otherwise).
@@ -261,8 +264,10 @@ impl Verdict {
     /// It holds when `figure` is within `bound` (see [`Kind::within`]) and `others_hold`
     /// (the conditions besides the figure: no run stopped, every mesh loaded).
     fn new(kind: &Kind, others_hold: bool, figure: f64, bound: f64, detail: String) -> Verdict {
-        let pass = others_hold && kind.within(figure, bound);
+        let within_bound = kind.within(figure, bound);
+        let pass = others_hold && within_bound;
         Verdict {
+            within_bound,
             id: kind.id.into(),
             name: kind.name.into(),
             required: true,
