@@ -57,9 +57,9 @@ enum Command {
         output: Option<PathBuf>,
     },
     /// Design, lay out and simulate a model: every scenario, then the conditions and the
-    /// verdict table. Exit 0 if no required verdict fails (each holds, is not applicable with
-    /// its reason, or is only reported: the model's [verify] table) and no run stops, 1 if
-    /// one fails or a run stops, 2 on bad input.
+    /// verdict table. Exit 0 if every required verdict holds (the others are only reported:
+    /// the model's [verify] table) and no run stops; 1 if one fails or a run stops; 2 on bad
+    /// input; 3 if none fails but a required one is not applicable (the reason printed last).
     Verify {
         /// Model file (TOML); default: the paper's 3-dof example, models/chen-yao-3dof.toml.
         model: Option<PathBuf>,
@@ -211,6 +211,8 @@ enum Failure {
     Input(InputError),
     /// A verdict failed or a run diverged: exit code 1.
     Verdict(String),
+    /// No required verdict failed, but one was not shown (not applicable): exit code 3.
+    NotShown(String),
 }
 
 impl From<InputError> for Failure {
@@ -239,6 +241,10 @@ fn main() -> ExitCode {
         Err(Failure::Verdict(e)) => {
             eprintln!("{e}");
             ExitCode::from(1)
+        }
+        Err(Failure::NotShown(e)) => {
+            eprintln!("{e}");
+            ExitCode::from(3)
         }
     }
 }
@@ -334,7 +340,18 @@ fn finish(
         }
     }
     if v.passed() {
-        return Ok(());
+        let unshown: Vec<String> = v
+            .unshown()
+            .iter()
+            .map(|x| format!("{} [{}]: {}", x.name, x.id, x.reason))
+            .collect();
+        if unshown.is_empty() {
+            return Ok(());
+        }
+        return Err(Failure::NotShown(format!(
+            "required verdicts not shown (not applicable): {}",
+            unshown.join("; ")
+        )));
     }
     let failed: Vec<String> = v
         .verdicts

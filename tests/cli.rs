@@ -342,14 +342,21 @@ fn verdict<'a>(list: &'a [serde_json::Value], name: &str) -> &'a serde_json::Val
         .unwrap_or_else(|| panic!("no verdict {name}"))
 }
 
-/// Exit 0 exactly when no required verdict fails.
+/// Exit 1 when a required verdict fails, else 3 when a required one is not applicable, else 0.
 fn exits_by_the_verdicts(o: &Output, list: &[serde_json::Value]) {
-    let failing = list
-        .iter()
-        .any(|x| x["state"] == "fails" && x["required"] == true);
+    let required = |state: &str| {
+        list.iter()
+            .any(|x| x["state"] == state && x["required"] == true)
+    };
     assert_eq!(
         o.status.code(),
-        Some(if failing { 1 } else { 0 }),
+        Some(if required("fails") {
+            1
+        } else if required("not_applicable") {
+            3
+        } else {
+            0
+        }),
         "{}",
         stderr(o)
     );
@@ -879,4 +886,50 @@ fn progress_is_a_bar_on_a_terminal_and_timestamped_lines_off_it() {
         screen.contains("% of the steps planned") && screen.contains(" left: "),
         "{screen}"
     );
+}
+
+#[test]
+fn a_required_verdict_not_shown_exits_3_with_its_reason_last() {
+    // The double pendulum's joints confined to ±0.1 mrad about the design posture: the
+    // reversal's swings cannot turn gravity's torque round, so backlash-free is not shown.
+    let dir = common::tempdir().unwrap();
+    let out = dir.path().join("dp");
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/double-pendulum.toml");
+    let o = rbr(&["design", model, "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let urdf = out.join("mechanism.urdf");
+    let text = std::fs::read_to_string(&urdf).unwrap();
+    // Its two joints are written unlimited (lower = upper = 0), in chain order.
+    let confined = text
+        .replacen(
+            "lower=\"0.0\" upper=\"0.0\"",
+            "lower=\"0.2999\" upper=\"0.3001\"",
+            1,
+        )
+        .replacen(
+            "lower=\"0.0\" upper=\"0.0\"",
+            "lower=\"0.5999\" upper=\"0.6001\"",
+            1,
+        );
+    assert_ne!(confined, text, "the joints as emitted");
+    std::fs::write(&urdf, confined).unwrap();
+    let args = [
+        "simulate",
+        out.to_str().unwrap(),
+        "--scenario",
+        "reversal",
+        "--no-log",
+    ];
+    let o = rbr(&[&args[..], &["--json"]].concat());
+    let list = verdicts(&o);
+    assert_eq!(verdict(&list, "backlash-free")["state"], "not_applicable");
+    exits_by_the_verdicts(&o, &list);
+    assert_eq!(o.status.code(), Some(3));
+    let err = stderr(&o);
+    let last = err.lines().last().unwrap_or_default();
+    assert!(
+        last.starts_with("required verdicts not shown (not applicable): backlash-free [backlash-free]: the joint torques reversed"),
+        "{err}"
+    );
+    // The paper's mechanism shows it: exit 0 (`progress_is_a_bar_…` runs the same scenario).
 }

@@ -310,6 +310,13 @@ fn a_stopped_run_fails_the_verification_whatever_the_policy_reports() {
         x.required = false;
     }
     assert!(v.passed(), "reported verdicts do not gate");
+    // Not shown: a required verdict not applicable is listed (exit 3), a reported one not.
+    v.verdicts[0].state = State::NotApplicable;
+    assert!(v.unshown().is_empty(), "reported");
+    v.verdicts[0].required = true;
+    assert_eq!(v.unshown().len(), 1);
+    v.verdicts[0].required = false;
+    v.verdicts[0].state = State::Holds;
     v.tracking.as_mut().unwrap().reversal.stopped =
         Some("the rate of gear `g` is 1e6 rad/s".into());
     assert_eq!(

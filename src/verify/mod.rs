@@ -562,6 +562,15 @@ impl Verification {
         self.stopped_runs().is_empty() && !self.verdicts.iter().any(|v| v.required && v.fails())
     }
 
+    /// The required verdicts that are not applicable: claims the runs did not show either
+    /// way (each with its reason). A verification with any exits 3: not shown is not holds.
+    pub fn unshown(&self) -> Vec<&Verdict> {
+        self.verdicts
+            .iter()
+            .filter(|v| v.required && v.state == State::NotApplicable)
+            .collect()
+    }
+
     /// The tracking runs that stopped (diverged, or were interrupted), each as `run: why`.
     pub fn stopped_runs(&self) -> Vec<String> {
         let Some(t) = &self.tracking else {
