@@ -30,9 +30,11 @@ command -v "$RERUN" >/dev/null || {
 version="$("$RERUN" --version | cut -d' ' -f2)"
 [ "$version" = 0.36.3 ] || echo "screenshot.sh: warning: rerun $version, the recording is made for 0.36.3" >&2
 
-# The default verification with logs (exit 1 means a verdict fails: the logs are written
-# either way, and the screenshot shows what they hold).
-$RBR verify || [ $? -eq 1 ]
+# The default verification with logs (exit 1: a verdict fails; 3: a required verdict is not
+# applicable; the logs are written either way, and the screenshot shows what they hold).
+rc=0
+$RBR verify || rc=$?
+[ "$rc" -eq 0 ] || [ "$rc" -eq 1 ] || [ "$rc" -eq 3 ] || exit "$rc"
 [ -f "$rrd" ] || { echo "screenshot.sh: $rrd was not written (rbr built without the rerun feature?)" >&2; exit 1; }
 
 # The viewer without a window (--headless) opens the recording in the layout it carries and,
