@@ -370,15 +370,15 @@ fn finish(
     Err(Failure::Verdict(why.join("\n")))
 }
 
-/// Read a model and check its `[verify]` policy; what its URDF was accepted with goes to
-/// stderr as warnings.
-fn load_model(path: &std::path::Path) -> Result<model::Model, InputError> {
+/// Read a model and its `[verify]` policy (checked for every command that reads a model);
+/// what its URDF was accepted with goes to stderr as warnings.
+fn load_model(path: &std::path::Path) -> Result<(model::Model, rbr::verify::Policy), InputError> {
     let m = model::load(path)?;
-    rbr::verify::Policy::from_section(&m.verify, &m.path)?;
+    let policy = rbr::verify::Policy::from_section(&m.verify, &m.path)?;
     for w in m.reading.iter().flat_map(|r| &r.warnings) {
         eprintln!("warning: {w}");
     }
-    Ok(m)
+    Ok((m, policy))
 }
 
 fn run(command: Command) -> Result<(), Failure> {
@@ -394,8 +394,7 @@ fn run(command: Command) -> Result<(), Failure> {
                 Some(p) => p,
                 None => default_model()?,
             };
-            let m = load_model(&path)?;
-            let policy = rbr::verify::Policy::from_section(&m.verify, &m.path)?;
+            let (m, policy) = load_model(&path)?;
             let faults = rbr::cli::inject::faults(&inject, m.dof() + 1)?;
             // --plant, else the model's [plant], else the ideal plant.
             let plant = plant.map_or_else(
@@ -501,7 +500,7 @@ fn run(command: Command) -> Result<(), Failure> {
             json,
             output,
         } => {
-            let m = load_model(&path)?;
+            let (m, _) = load_model(&path)?;
             let d = design::design(&m)?;
             let written = match &output {
                 Some(dir) => Some(rbr::cli::output::write_design(dir, &m, &d)?),

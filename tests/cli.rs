@@ -378,8 +378,8 @@ fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
     ]);
     let list = verdicts(&o);
     eprintln!("{}", stderr(&o));
-    assert_eq!(list.len(), rbr::verify::NAMES.len());
-    for name in rbr::verify::NAMES {
+    assert_eq!(list.len(), rbr::verify::KINDS.len());
+    for name in rbr::verify::KINDS.map(|k| k.name) {
         eprintln!("{}", verdict(&list, name));
     }
     for name in [

@@ -35,7 +35,7 @@ pub use scenarios::{
 use serde::Serialize;
 pub use verdicts::{
     ACCELERATION, BACKLASH_FREE, BASELINE_LOSES_CONTACT, CAPACITY, ERROR_RATIO, FAIL_SAFE, KINDS,
-    MeshNames, NAMES, REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Verdict,
+    MeshNames, REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Verdict,
     acceleration as acceleration_verdict, backlash_free, capacity as capacity_verdict, error_ratio,
     fail_safe, structure_matrix as structure_verdict,
 };
@@ -572,22 +572,21 @@ impl Verification {
     }
 
     /// The tracking runs that stopped (diverged, or were interrupted), each as `run: why`.
-    pub fn stopped_runs(&self) -> Vec<String> {
+    pub fn stopped_runs<'a>(&'a self) -> Vec<String> {
         let Some(t) = &self.tracking else {
             return Vec::new();
         };
-        let per_motor = |runs: &Option<Vec<RunStats>>, name: &str| -> Vec<(String, RunStats)> {
+        let per_motor = |runs: &'a Option<Vec<RunStats>>, name: &'static str| {
             runs.iter()
                 .flatten()
                 .enumerate()
-                .map(|(k, r)| (format!("{name} {}", k + 1), r.clone()))
-                .collect()
+                .map(move |(k, r)| (format!("{name} {}", k + 1), r))
         };
-        std::iter::once(("reversal".to_string(), t.reversal.clone()))
-            .chain(t.conventional.clone().map(|r| ("conventional".into(), r)))
+        std::iter::once(("reversal".to_string(), &t.reversal))
+            .chain(t.conventional.iter().map(|r| ("conventional".into(), r)))
             .chain(
                 t.conventional_without_backlash
-                    .clone()
+                    .iter()
                     .map(|r| ("conventional without backlash".into(), r)),
             )
             .chain(per_motor(&t.failures, "failure of motor"))
@@ -595,7 +594,7 @@ impl Verification {
                 &t.failure_baselines,
                 "conventional drive of the lines remaining without motor",
             ))
-            .filter_map(|(name, r)| r.stopped.map(|why| format!("{name}: {why}")))
+            .filter_map(|(name, r)| r.stopped.as_ref().map(|why| format!("{name}: {why}")))
             .collect()
     }
 }

@@ -66,10 +66,11 @@ impl Policy {
             InputError::new(message).field(field).fix(fix).in_file(file)
         };
         let ids = KINDS.iter().map(|k| k.id).collect::<Vec<_>>().join(", ");
-        let kind_of = |list: &str, i: usize, id: &str| {
+        // The verdict named `id` in the field `field`.
+        let kind_of = |field: String, id: &str| {
             KINDS.iter().copied().find(|k| k.id == id).ok_or_else(|| {
                 err(
-                    format!("verify.{list}[{i}]"),
+                    field,
                     format!("unknown verdict `{id}`"),
                     format!("name one of: {ids}"),
                 )
@@ -78,7 +79,7 @@ impl Policy {
         let listed = |list: &str, names: &[String]| -> Result<Vec<&'static str>, InputError> {
             let mut out: Vec<&'static str> = Vec::new();
             for (i, id) in names.iter().enumerate() {
-                let k = kind_of(list, i, id)?;
+                let k = kind_of(format!("verify.{list}[{i}]"), id)?;
                 if out.contains(&k.id) {
                     return Err(err(
                         format!("verify.{list}[{i}]"),
@@ -123,13 +124,7 @@ impl Policy {
         }
         for (id, value) in &section.bound {
             let field = format!("verify.bound.{id}");
-            let kind = KINDS.iter().copied().find(|k| k.id == id).ok_or_else(|| {
-                err(
-                    field.clone(),
-                    format!("unknown verdict `{id}`"),
-                    format!("name one of: {ids}"),
-                )
-            })?;
+            let kind = kind_of(field.clone(), id)?;
             let bound = bound_of(kind, value).map_err(|(message, fix)| err(field, message, fix))?;
             policy
                 .rules

@@ -193,17 +193,6 @@ pub const KINDS: [&Kind; 7] = [
     &CAPACITY,
 ];
 
-/// The verdicts' names, in the order of [`KINDS`].
-pub const NAMES: [&str; 7] = [
-    BACKLASH_FREE.name,
-    BASELINE_LOSES_CONTACT.name,
-    ERROR_RATIO.name,
-    FAIL_SAFE.name,
-    STRUCTURE_MATRIX.name,
-    ACCELERATION.name,
-    CAPACITY.name,
-];
-
 /// Meshes of a train: names and the transmission line of each.
 #[derive(Clone, Copy)]
 pub struct MeshNames<'a> {
