@@ -14,6 +14,7 @@ fn mesh() -> MeshElement {
         backlash: 2e-5,
         stiffness: 4e7,
         damping: 50.0,
+        inertia: 0.05,
     }
 }
 
@@ -40,17 +41,31 @@ fn contact_never_pulls_and_is_continuous() {
         let (ra, rb) = (rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0));
         let l = m.load(alpha_a, alpha_b, ra, rb);
         match l.flank {
-            Flank::Positive => assert!(l.force >= 0.0),
-            Flank::Negative => assert!(l.force <= 0.0),
+            Flank::Positive => assert!(l.force > 0.0),
+            Flank::Negative => assert!(l.force < 0.0),
             Flank::None => assert_eq!(l.force, 0.0),
         }
-        // |force| <= 2 |elastic force|: the limited damping never doubles the spring.
-        let elastic = m.stiffness * (l.delta.abs() - m.backlash / 2.0).max(0.0);
-        assert!(l.force.abs() <= 2.0 * elastic + 1e-12);
+        // Each flank's spring and dashpot pushes or carries nothing: a + force is the +
+        // flank's law, a - force the - flank's, and neither pulls.
+        let rate = m.displacement(ra, rb);
+        let plus = m.stiffness * (l.delta - m.backlash / 2.0) + m.damping * rate;
+        let minus = m.stiffness * (l.delta + m.backlash / 2.0) + m.damping * rate;
+        assert_eq!(l.force, plus.max(0.0) + minus.min(0.0));
+        assert!(
+            plus <= 0.0 || minus >= 0.0 || m.backlash < 0.0,
+            "at most one flank loaded"
+        );
+        // Continuous: Lipschitz in the state with constants c and d.
+        let (h, hr) = (1e-9, 1e-3);
+        let moved = m.force(l.delta + h, rate + hr);
+        assert!((moved - l.force).abs() <= m.stiffness * h + m.damping * hr + 1e-9);
     }
-    // At the edge of the band the force is zero whatever the rate.
+    // At the edge of the band the force is the dashpot's push when closing, zero when
+    // opening.
     let at_edge = m.ratio * 0.1 + (m.backlash / 2.0) / m.radius_b;
-    assert!(m.load(0.1, at_edge, 0.0, 100.0).force.abs() < 1e-9);
+    let closing = m.load(0.1, at_edge, 0.0, 100.0);
+    assert!((closing.force - m.damping * m.displacement(0.0, 100.0)).abs() < 1e-9);
+    assert_eq!(m.load(0.1, at_edge, 0.0, -100.0).force, 0.0);
 }
 
 #[test]

@@ -184,3 +184,78 @@ fn implicit_meshes_match_the_explicit_scheme_at_a_small_step() {
         "the same meshes lose contact"
     );
 }
+
+/// The implicit step's weights against the requirements they were derived from
+/// (`ImplicitWeights`), on the paper's train and two third-party arms: resolved modes damped
+/// numerically by at most a tenth of their physical damping, every mode decaying, impacts
+/// rebounding at the contact law's restitution — and the checks failing for weights that
+/// break them.
+#[test]
+fn the_step_damps_what_its_requirements_allow() {
+    use rbr::sim::drive_train::{DriveTrain, ImplicitWeights, amplification, impact};
+    use rbr::sim::mesh_step::step_damping;
+    for name in ["chen-yao-3dof", "double-pendulum", "so101-3dof"] {
+        let mech = mechanism(name);
+        let p = Prepared::new(&mech, &Conditions::default());
+        let drive = DriveTrain::new(&p.mech, &rbr::sim::world::design_positions(&p.mech)).unwrap();
+        let MeshScheme::Implicit(weights) = p.conditions.mesh_scheme else {
+            panic!("runs use the implicit scheme");
+        };
+        let d = step_damping(&p.mech, &drive, &weights, p.dt);
+        eprintln!("{name}: {d:?}");
+        // Requirement 1. The weights hold each mesh's numerical dashpot to a tenth of its
+        // physical one to first order in omega dt; the amplification factor is exact, so
+        // the bound allows the second-order term at the resolution limit (omega dt = pi/10:
+        // (omega dt)^2 / 8 = 1.2 %).
+        if let Some(f) = d.resolved_worst_fraction {
+            assert!(
+                f <= 0.1 * 1.013,
+                "{name}: resolved modes damped {f} of physical"
+            );
+        }
+        let coarse = ImplicitWeights {
+            numerical_damping: 1.0,
+        };
+        let d_coarse = step_damping(&p.mech, &drive, &coarse, p.dt);
+        if let Some(f) = d_coarse.resolved_worst_fraction {
+            assert!(
+                f > 0.5,
+                "{name}: the check fails for a dashpot as large as the physical one: {f}"
+            );
+        }
+        for e in drive.elements() {
+            let w = weights.of_mesh(e, p.dt);
+            // Requirement 2: every mode of the mesh decays, up to 1e4 x its own frequency.
+            for k in 0..60 {
+                let omega = e.contact_frequency() * 10f64.powf(-2.0 + 6.0 * k as f64 / 59.0);
+                let (theta, beta) = ((1.0 + w.lasting) / 2.0, (1.0 - w.lasting) / 2.0);
+                let (magnitude, _) = amplification(omega, e.damping_ratio(), p.dt, theta, beta);
+                assert!(
+                    magnitude < 1.0,
+                    "{name}: a mode at {omega} rad/s does not decay"
+                );
+            }
+            // Requirement 3: the step's own impact rebounds at the law's restitution
+            // (bisected to 1e-12 of eps; a resolved impact rebounds at most at it).
+            let target = e.restitution();
+            let (rebound, steps) = impact(e, p.dt, w.impact);
+            assert!(steps == w.impact_steps && steps >= 1);
+            if w.impact > w.lasting {
+                assert!(
+                    (rebound.0 - target).abs() < 1e-6,
+                    "{name}: {} vs {target}",
+                    rebound.0
+                );
+                // Without it an unresolved impact is (nearly) elastic.
+                let (elastic, _) = impact(e, p.dt, w.lasting);
+                assert!(
+                    elastic.0 > target + 0.05,
+                    "{name}: {} vs {target}",
+                    elastic.0
+                );
+            } else {
+                assert!(rebound.0 <= target, "{name}: {} vs {target}", rebound.0);
+            }
+        }
+    }
+}

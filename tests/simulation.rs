@@ -382,7 +382,7 @@ fn implicit_meshes_conserve_energy_at_the_run_time_step() {
         let (p, v) = (world.positions(), world.velocities());
         world.reset_torques();
         rbr::sim::world::apply_motor_torques(&mut world, &mech.train, &xi);
-        let loads = stepper.loads(&drive, &world, &p, &v, dt);
+        let loads = stepper.loads(&drive, &world, &p, &v, dt).unwrap();
         loaded &= loads.iter().all(|l| l.force != 0.0);
         stepper.step(&drive, &mut world, &loads);
         if step % 100 == 0 {

@@ -515,6 +515,33 @@ fn conditions(v: &crate::verify::Verification) -> String {
         v.backlash.0 * 1e6,
         v.backlash.1 * 1e6
     );
+    if let Some(d) = &v.step_damping {
+        let pct = |x: f64| format!("{:.3} %", 100.0 * x);
+        s += &format!(
+            "  step damping: lowest mesh mode {:.1} Hz damped {} physically, {} numerically; at the resolution limit 1/(20 dt) = {:.0} Hz {} numerically; {} mesh modes below it, {}; impacts: restitution {:.3}-{:.3}, theta - beta {:.2e}-{:.2e} (lasting contacts {:.2e}-{:.2e})
+",
+            d.lowest_mode_hz,
+            pct(d.lowest_mode_physical),
+            pct(d.lowest_mode_numerical),
+            d.resolved_limit_hz,
+            pct(d.resolved_limit_numerical),
+            d.resolved_modes,
+            match (d.resolved_physical_min, d.resolved_worst_fraction) {
+                (Some(p), Some(f)) => format!(
+                    "least physical damping {}, numerical at most {:.3} of physical",
+                    pct(p),
+                    f
+                ),
+                _ => "none to compare".to_string(),
+            },
+            d.restitution.0,
+            d.restitution.1,
+            d.impact_weights.0,
+            d.impact_weights.1,
+            d.lasting_weights.0,
+            d.lasting_weights.1,
+        );
+    }
     if let Some(r) = &v.reversal {
         let list = |x: &[f64], digits: usize| {
             x.iter()

@@ -1,5 +1,5 @@
 //! Force elements of the drive train, independent of the physics engine: the gear mesh
-//! with backlash (elastic, damped, never pulling: Modelica's ElastoBacklash), the
+//! with backlash (a spring and dashpot on each flank that never pulls), the
 //! unidirectional motor, and the torque distribution over n+1 motors by the signed null
 //! vector with the smallest preload-respecting multiplier.
 //!
@@ -13,14 +13,14 @@ use serde::Serialize;
 
 pub use crate::design::allocation::{Distribution, distribute};
 
-/// Which flank of the teeth carries the load.
+/// Which flank of the teeth carries the load: the sign of the mesh force.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub enum Flank {
-    /// `delta > b/2`.
+    /// Positive force (the side `delta > b/2`).
     Positive,
-    /// Inside the backlash band: no contact.
+    /// No force: no contact.
     None,
-    /// `delta < -b/2`.
+    /// Negative force (the side `delta < -b/2`).
     Negative,
 }
 
@@ -37,6 +37,9 @@ pub struct MeshElement {
     pub stiffness: f64,
     /// Damping along the line of action, N s/m.
     pub damping: f64,
+    /// The two gears' axial inertias reduced to the line of action, kg: the mass of the
+    /// mesh's own contact oscillator.
+    pub inertia: f64,
 }
 
 /// The state and load of a mesh at one instant.
@@ -44,7 +47,7 @@ pub struct MeshElement {
 pub struct MeshLoad {
     /// Displacement along the line of action, m.
     pub delta: f64,
-    /// Contact force along the line of action, N (sign = flank; zero in the band).
+    /// Contact force along the line of action, N (sign = flank; zero out of contact).
     pub force: f64,
     /// Loaded flank.
     pub flank: Flank,
@@ -60,31 +63,73 @@ impl MeshElement {
         self.radius_b * (alpha_b - self.ratio * alpha_a)
     }
 
-    /// Load for rotations (rad) and rates (rad/s) relative to the carrier. The elastic force
-    /// `c (delta -/+ b/2)` acts outside the band; damping `d ddelta/dt` is limited to the
-    /// elastic force's magnitude, so the contact never pulls and the force is continuous
-    /// where contact begins. Torques follow from virtual work (`tau = -f ddelta/dalpha`);
-    /// the carrier takes `-(tau_a u_a + tau_b u_b)`, so the element exerts no net torque.
+    /// The contact law: the force (N) of the mesh at displacement `delta` (m) and rate
+    /// `rate` (m/s) along its line of action. Each flank is a spring and dashpot that never
+    /// pulls: the + flank carries `max(0, c (delta - b/2) + d rate)`, the - flank
+    /// `min(0, c (delta + b/2) + d rate)`; at most one is non-zero (`b >= 0`). The force is
+    /// continuous in the state; a flank is loaded exactly when its force is non-zero, and
+    /// contact is lost when the force reaches zero.
+    pub fn force(&self, delta: f64, rate: f64) -> f64 {
+        let half = self.backlash / 2.0;
+        let positive = self.stiffness * (delta - half) + self.damping * rate;
+        let negative = self.stiffness * (delta + half) + self.damping * rate;
+        positive.max(0.0) + negative.min(0.0)
+    }
+
+    /// Load for rotations (rad) and rates (rad/s) relative to the carrier, by the contact
+    /// law [`Self::force`] at the instant. Torques follow from virtual work
+    /// (`tau = -f ddelta/dalpha`); the carrier takes `-(tau_a u_a + tau_b u_b)`, so the
+    /// element exerts no net torque.
     pub fn load(&self, alpha_a: f64, alpha_b: f64, rate_a: f64, rate_b: f64) -> MeshLoad {
         let delta = self.displacement(alpha_a, alpha_b);
         let rate = self.displacement(rate_a, rate_b);
-        let half = self.backlash / 2.0;
-        let (elastic, flank) = if delta > half {
-            (self.stiffness * (delta - half), Flank::Positive)
-        } else if delta < -half {
-            (self.stiffness * (delta + half), Flank::Negative)
-        } else {
-            (0.0, Flank::None)
-        };
-        let damping = (self.damping * rate).clamp(-elastic.abs(), elastic.abs());
-        let force = elastic + damping;
+        self.load_with_force(delta, self.force(delta, rate))
+    }
+
+    /// The load of a mesh at displacement `delta` (m) carrying `force` (N): the flank is the
+    /// force's sign, the torques its virtual work.
+    pub fn load_with_force(&self, delta: f64, force: f64) -> MeshLoad {
         MeshLoad {
             delta,
             force,
-            flank,
+            flank: if force > 0.0 {
+                Flank::Positive
+            } else if force < 0.0 {
+                Flank::Negative
+            } else {
+                Flank::None
+            },
             torque_a: force * self.radius_b * self.ratio,
             torque_b: -force * self.radius_b,
         }
+    }
+
+    /// Angular frequency of the mesh's own contact oscillator, `sqrt(c / m)`, rad/s.
+    pub fn contact_frequency(&self) -> f64 {
+        (self.stiffness / self.inertia).sqrt()
+    }
+
+    /// Damping ratio of the mesh's own contact oscillator, `d / (2 sqrt(c m))`.
+    pub fn damping_ratio(&self) -> f64 {
+        self.damping / (2.0 * (self.stiffness * self.inertia).sqrt())
+    }
+
+    /// Coefficient of restitution of an impact on one flank under the contact law: the
+    /// oscillator `m x'' + d x' + c x = 0` from `x = 0`, `x' = v0` until its force
+    /// `c x + d x'` returns to zero (the flank never pulls), exit rate over entry rate.
+    /// Underdamped, the force vanishes at `omega_d t = pi - atan(2 zeta sqrt(1 - zeta^2) /
+    /// (1 - 2 zeta^2))`; from `zeta >= 1/sqrt 2` on it vanishes only as the gears stop, and
+    /// the restitution is taken as 0.
+    pub fn restitution(&self) -> f64 {
+        let zeta = self.damping_ratio();
+        if zeta >= std::f64::consts::FRAC_1_SQRT_2 {
+            return 0.0;
+        }
+        let root = (1.0 - zeta * zeta).sqrt();
+        let phase = std::f64::consts::PI - (2.0 * zeta * root).atan2(1.0 - 2.0 * zeta * zeta);
+        // x' / v0 = e^{-zeta omega t} (cos - zeta / root sin) at omega_d t = phase.
+        let rate = (-zeta / root * phase).exp() * (phase.cos() - zeta / root * phase.sin());
+        -rate
     }
 
     /// Potential energy of the elastic part, J.

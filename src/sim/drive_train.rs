@@ -3,7 +3,7 @@
 //! static mesh forces for given motor torques, the preloaded deflection, and the drive's
 //! stiffness and natural frequencies.
 
-use crate::sim::drive::{Flank, MeshElement, MeshLoad};
+use crate::sim::drive::{MeshElement, MeshLoad};
 use crate::sim::world::{World, full_mass_matrix, gear_coordinate};
 use crate::train::mechanism::Mechanism;
 use nalgebra::{DVector, Vector3};
@@ -32,6 +32,17 @@ struct MeshRuntime {
 pub struct DriveTrain {
     meshes: Vec<MeshRuntime>,
     n: usize,
+}
+
+/// A mode of the drive with every mesh in contact ([`DriveTrain::modes`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveMode {
+    /// Angular frequency, rad/s.
+    pub omega: f64,
+    /// Physical damping ratio (modal, from the meshes' dampers).
+    pub physical_damping: f64,
+    /// The meshes' weights averaged by their share of the mode's strain energy.
+    pub weight: f64,
 }
 
 /// A mode of a linearized, damped drive ([`DriveTrain::slowest_mode`]).
@@ -80,6 +91,7 @@ impl DriveTrain {
                 backlash: m.backlash,
                 stiffness: m.stiffness,
                 damping,
+                inertia: mech.train.mesh_inertia(m),
             };
             let mut rt = MeshRuntime {
                 gears: (ga, gb),
@@ -152,6 +164,11 @@ fn relative(coeff: &[f64], own: Option<usize>, p: &DVector<f64>, n: usize) -> f6
 }
 
 impl DriveTrain {
+    /// The meshes as force elements, in the mechanism's order.
+    pub fn elements(&self) -> impl Iterator<Item = &MeshElement> {
+        self.meshes.iter().map(|m| &m.element)
+    }
+
     /// Highest mesh frequency (rad/s): `sqrt(k / m_eff)` over the meshes, with m_eff the two
     /// gears' axial inertias reduced to the line of action.
     pub fn highest_mesh_frequency(&self, mech: &Mechanism) -> f64 {
@@ -337,6 +354,50 @@ impl DriveTrain {
         }
     }
 
+    /// The modes of the drive with every mesh in contact at joint angles q (ascending; the
+    /// first n are the arm's free motions), each with its physical damping ratio and its
+    /// stiffness-weighted mean of the meshes' `weight` (e.g. each mesh's `theta - beta`):
+    /// `sum_m w_m k_m (g_m . phi)^2 / omega^2`, phi mass-normalized.
+    pub fn modes(&self, mech: &Mechanism, q: &[f64], weight: &[f64]) -> Vec<DriveMode> {
+        let m = full_mass_matrix(mech, q);
+        let size = m.nrows();
+        let k = self.stiffness_matrix(size);
+        let c = self.damping_matrix(size);
+        let l = m
+            .cholesky()
+            .expect("the mass matrix is positive definite")
+            .l();
+        let l_inv = l.try_inverse().expect("invertible");
+        let eig = (&l_inv * k * l_inv.transpose()).symmetric_eigen();
+        let mut modes: Vec<DriveMode> = (0..size)
+            .map(|i| {
+                let phi = l_inv.transpose() * eig.eigenvectors.column(i);
+                let omega = eig.eigenvalues[i].max(0.0).sqrt();
+                let stiffness: f64 = self
+                    .meshes
+                    .iter()
+                    .zip(weight)
+                    .map(|(mesh, w)| w * mesh.element.stiffness * mesh.jacobian.dot(&phi).powi(2))
+                    .sum();
+                DriveMode {
+                    omega,
+                    physical_damping: if omega > 0.0 {
+                        (phi.transpose() * &c * &phi)[0] / (2.0 * omega)
+                    } else {
+                        0.0
+                    },
+                    weight: if omega > 0.0 {
+                        stiffness / (omega * omega)
+                    } else {
+                        0.0
+                    },
+                }
+            })
+            .collect();
+        modes.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+        modes
+    }
+
     /// Natural frequencies (rad/s, ascending) of the drive with every mesh in contact at
     /// joint angles q: `K v = w^2 M v`. The first n are the arm's free motions (zero).
     pub fn natural_frequencies(&self, mech: &Mechanism, q: &[f64]) -> Vec<f64> {
@@ -359,31 +420,177 @@ impl DriveTrain {
     }
 }
 
-/// The mesh forces of one linearly implicit step.
+/// The linearly implicit mesh step: its weights, derived from requirements on what the step
+/// may damp.
 ///
-/// Each mesh in contact during the step carries `f = c (pen + dt (theta r' - beta r)) + d r'`
-/// (N, along its line of action): `pen` the penetration beyond the backlash band at the
-/// step's start, `r`, `r'` the mesh rate (m/s) at its start and end. With the generalized
-/// velocity at the end `v' = v_free - dt M^-1 G^T f` (`v_free`: the velocity the step gives
-/// without mesh forces), the forces of the meshes in contact solve
-/// `(W^-1 + dt G M^-1 G^T) f = W^-1 c_0 + G v_free`, `W = c theta dt + d`,
-/// `c_0 = c (pen - beta dt r)`. Which meshes are in contact is settled by an active set: a
-/// mesh whose force would pull leaves it, a mesh that would end the step beyond its band
-/// (entering from inside it, or crossing it) joins it on the flank it reaches.
+/// Each mesh carries `f = law(pen + dt (theta r' - beta r), r')` (N, along its line of
+/// action; [`MeshElement::force`]): `pen` its displacement at the step's start, `r`, `r'`
+/// its rate (m/s) at the step's start and end. With `theta + beta = 1` and
+/// `theta - beta = eps` the elastic force is the trapezoidal one plus a numerical dashpot
+/// of about `eps dt c`. The requirements, stated before any run was compared:
+///
+/// 1. *Resolved modes keep their physical damping*: every mode the step resolves (below
+///    `1/(20 dt)`) is damped numerically by at most `numerical_damping` (a tenth) of its
+///    physical damping ratio. A mode's damping ratio is a weighted mean of its meshes'
+///    dashpots, so it suffices that each mesh's numerical dashpot is at most that fraction
+///    of its physical one: `eps = numerical_damping d / (dt c)` (at most 1).
+/// 2. *Unresolved modes decay*: `|lambda| < 1` for every `omega dt` ([`amplification`]) —
+///    true for any `eps >= 0` on a damped mesh.
+/// 3. *Impacts keep the contact law's restitution*: a mesh entering contact mid-step with a
+///    contact too short for the step to resolve (its own oscillator, [`MeshElement`]'s
+///    `inertia`) rebounds with `theta + beta = 1` at exactly `beta / theta` of its entry
+///    rate, whatever the instant of entry (`theta + beta < 1` is superelastic, `> 1`
+///    plastic), while the physical impact rebounds at [`MeshElement::restitution`]. So for
+///    the steps of an impact (`impact_steps`, from the mesh's first loaded step) the mesh
+///    takes the `eps` with which the step's own impact of that mesh rebounds at the
+///    physical restitution ([`impact`]); a contact that lasts takes requirement 1's.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, schemars::JsonSchema)]
 pub struct ImplicitWeights {
-    /// Weight of the end rate in the elastic force (1: backward Euler).
-    pub theta: f64,
-    /// Weight of the start rate taken off (0: backward Euler; `theta` makes the step
-    /// preserve the linear mesh oscillator's energy).
-    pub beta: f64,
+    /// The largest numerical dashpot of a lasting contact as a fraction of its physical
+    /// damping.
+    pub numerical_damping: f64,
+}
+
+/// A mesh's weights in the implicit step (`theta - beta`; `theta + beta = 1`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeshWeights {
+    /// `theta - beta` of a lasting contact.
+    pub lasting: f64,
+    /// `theta - beta` while an impact lasts.
+    pub impact: f64,
+    /// Steps the step's own impact of this mesh lasts.
+    pub impact_steps: u32,
+}
+
+impl ImplicitWeights {
+    /// `theta - beta` of a lasting contact of a mesh (requirement 1).
+    pub fn lasting(&self, e: &MeshElement, dt: f64) -> f64 {
+        (self.numerical_damping * e.damping / (dt * e.stiffness)).clamp(0.0, 1.0)
+    }
+
+    /// The weights of a mesh at step `dt` (s).
+    pub fn of_mesh(&self, e: &MeshElement, dt: f64) -> MeshWeights {
+        let lasting = self.lasting(e, dt);
+        let target = e.restitution();
+        let rebound = |eps: f64| impact(e, dt, eps);
+        let (e0, steps0) = rebound(lasting);
+        if e0.0 <= target {
+            // The step resolves the impact well enough: its own damping takes as much.
+            return MeshWeights {
+                lasting,
+                impact: lasting,
+                impact_steps: steps0,
+            };
+        }
+        // The mean rebound falls as eps grows (to 0 at eps = 1): bisect.
+        let (mut lo, mut hi) = (lasting, 1.0);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if rebound(mid).0.0 > target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let eps = 0.5 * (lo + hi);
+        MeshWeights {
+            lasting,
+            impact: eps,
+            impact_steps: rebound(eps).1,
+        }
+    }
+}
+
+/// The implicit step's own impact of a mesh's contact oscillator (mass `inertia`, the
+/// mesh's stiffness and damping) on one flank at step `dt` (s) with `theta - beta = eps`:
+/// the mean restitution over entry instants spread evenly through a step, and the most
+/// steps an impact stayed loaded. A linear problem: the entry rate sets only the scale.
+pub fn impact(e: &MeshElement, dt: f64, eps: f64) -> (Restitution, u32) {
+    let (theta, beta) = ((1.0 + eps) / 2.0, (1.0 - eps) / 2.0);
+    let (c, d, m) = (e.stiffness, e.damping, e.inertia);
+    let gain = c * theta * dt + d;
+    const ENTRIES: usize = 16;
+    let mut total = 0.0;
+    let mut longest = 0;
+    for k in 0..ENTRIES {
+        // Approaching at 1 m/s, the flank reached `phase` of a step after the start.
+        let phase = (k as f64 + 0.5) / ENTRIES as f64;
+        let (mut x, mut v) = (-phase * dt, 1.0);
+        let mut loaded = 0;
+        // Far longer than any impact of a mesh with positive stiffness.
+        for _ in 0..100_000 {
+            let c0 = c * (x - beta * dt * v);
+            let f = ((c0 + gain * v) / (1.0 + gain * dt / m)).max(0.0);
+            let end = v - dt * f / m;
+            x += dt * end;
+            v = end;
+            if f > 0.0 {
+                loaded += 1;
+            } else if loaded > 0 {
+                break;
+            }
+        }
+        total += -v;
+        longest = longest.max(loaded);
+    }
+    (Restitution(total / ENTRIES as f64), longest)
+}
+
+/// A coefficient of restitution: exit rate over entry rate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Restitution(pub f64);
+
+/// The scheme's discrete eigenvalues for a linear oscillator of angular frequency `omega`
+/// (rad/s) and damping ratio `zeta` at step `dt` (s) with weights `(theta, beta)`, as the
+/// amplitude factor per step `|lambda|` and the phase per step `arg lambda` (rad). From
+/// `v' (1 + theta H + 2 zeta omega dt) = v (1 + beta H) - dt omega^2 x`, `x' = x + dt v'`.
+pub fn amplification(omega: f64, zeta: f64, dt: f64, theta: f64, beta: f64) -> (f64, f64) {
+    let h = (omega * dt).powi(2);
+    let den = 1.0 + theta * h + 2.0 * zeta * omega * dt;
+    // [x', dt v'] = T [x, dt v] with T = [[1 - h/den, (1 + beta h)/den], [-h/den, (1 + beta h)/den]].
+    let (a, b) = (1.0 - h / den, (1.0 + beta * h) / den);
+    let (c, d) = (-h / den, b);
+    let (trace, det) = (a + d, a * d - b * c);
+    let disc = trace * trace / 4.0 - det;
+    if disc < 0.0 {
+        (det.sqrt(), (-disc).sqrt().atan2(trace / 2.0))
+    } else {
+        // Real eigenvalues: the slower-decaying one.
+        let l = (trace / 2.0).abs() + disc.sqrt();
+        (
+            l,
+            if trace < 0.0 {
+                std::f64::consts::PI
+            } else {
+                0.0
+            },
+        )
+    }
+}
+
+/// The damping ratio of a discrete eigenvalue `|lambda| e^{i phase}`:
+/// `-ln|lambda| / |ln lambda|` (the ratio a continuous mode decaying and turning as much per
+/// step would have).
+pub fn damping_ratio_of(magnitude: f64, phase: f64) -> f64 {
+    let decay = -magnitude.ln();
+    decay / (decay * decay + phase * phase).sqrt()
 }
 
 impl DriveTrain {
     /// Mesh loads (forces and torques) of a linearly implicit step of `dt` s from positions
     /// `p` and velocities `v`, `v_free` being the velocities at the step's end without mesh
-    /// forces, `world` giving `M^-1` (its last factorization). A load's `delta` is the
-    /// state at the step's start; its flank is the one that carries the step's force.
+    /// forces, `world` giving `M^-1` (its last factorization), `eps` each mesh's
+    /// `theta - beta` for the step ([`ImplicitWeights`]; `theta + beta = 1`).
+    ///
+    /// With `v' = v_free - dt M^-1 G^T f` each flank s of mesh i carries
+    /// `f_is = max(0, s phi_is)`, `phi_is = c_i (delta_i - s b_i/2 - beta_i dt r_i) + W_i r'_i`,
+    /// `W_i = c_i theta_i dt + d_i`: force >= 0, force - s phi >= 0, their product 0 — one
+    /// linear complementarity problem over every flank, with the positive definite matrix
+    /// `diag(W^-1) + dt [[D, -D], [-D, D]]`, `D = G M^-1 G^T` ([`crate::sim::contact`]).
+    /// `basis` (two flags per mesh: + flank, - flank) starts the pivoting and keeps the
+    /// solution's loaded flanks for the next step. A load's `delta` is the state at the
+    /// step's start; its flank is the one that carries the step's force.
+    #[allow(clippy::too_many_arguments)]
     pub fn implicit_loads(
         &self,
         world: &World,
@@ -391,8 +598,9 @@ impl DriveTrain {
         v: &DVector<f64>,
         v_free: &DVector<f64>,
         dt: f64,
-        weights: ImplicitWeights,
-    ) -> Vec<MeshLoad> {
+        eps: &[f64],
+        basis: &mut Vec<bool>,
+    ) -> Result<Vec<MeshLoad>, crate::sim::contact::ContactFailure> {
         let count = self.meshes.len();
         let size = p.len();
         // Y = M^-1 G^T, D = G Y (m^2/(kg m^2) = 1/kg on the lines of action).
@@ -406,92 +614,25 @@ impl DriveTrain {
             .iter()
             .map(|m| m.jacobian.dot(p) - m.offset)
             .collect();
-        let rate: Vec<f64> = self.meshes.iter().map(|m| m.jacobian.dot(v)).collect();
-        let free: Vec<f64> = self.meshes.iter().map(|m| m.jacobian.dot(v_free)).collect();
-        let half = |i: usize| self.meshes[i].element.backlash / 2.0;
-        // Flank of each mesh in contact (+1, -1), 0 if not.
-        let mut flank: Vec<f64> = (0..count)
-            .map(|i| {
-                if delta[i].abs() > half(i) {
-                    delta[i].signum()
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let gain = |i: usize| {
-            let e = &self.meshes[i].element;
-            e.stiffness * weights.theta * dt + e.damping
-        };
-        let constant = |i: usize, s: f64| {
-            let e = &self.meshes[i].element;
-            e.stiffness * (delta[i] - s * half(i) - weights.beta * dt * rate[i])
-        };
-        let mut force = vec![0.0; count];
-        for _ in 0..4 * count + 4 {
-            let active: Vec<usize> = (0..count).filter(|&i| flank[i] != 0.0).collect();
-            let a = nalgebra::DMatrix::from_fn(active.len(), active.len(), |r, c| {
-                let (i, j) = (active[r], active[c]);
-                dt * d[(i, j)] + if i == j { 1.0 / gain(i) } else { 0.0 }
-            });
-            let rhs = DVector::from_iterator(
-                active.len(),
-                active
-                    .iter()
-                    .map(|&i| constant(i, flank[i]) / gain(i) + free[i]),
-            );
-            let f = a
-                .cholesky()
-                .map(|c| c.solve(&rhs))
-                .unwrap_or_else(|| DVector::zeros(active.len()));
-            force.fill(0.0);
-            for (r, &i) in active.iter().enumerate() {
-                force[i] = f[r];
-            }
-            let mut changed = false;
-            for i in 0..count {
-                if flank[i] != 0.0 {
-                    if flank[i] * force[i] < 0.0 {
-                        flank[i] = 0.0;
-                        changed = true;
-                    }
-                } else {
-                    let end_rate =
-                        free[i] - dt * active.iter().map(|&j| d[(i, j)] * force[j]).sum::<f64>();
-                    let end = delta[i] + dt * end_rate;
-                    if end.abs() > half(i) {
-                        flank[i] = end.signum();
-                        changed = true;
-                    }
-                }
-            }
-            if !changed {
-                break;
-            }
+        let mut gain = vec![0.0; count];
+        let mut elastic = vec![(0.0, 0.0); count];
+        let mut free = vec![0.0; count];
+        for (i, m) in self.meshes.iter().enumerate() {
+            let e = &m.element;
+            let (theta, beta) = ((1.0 + eps[i]) / 2.0, (1.0 - eps[i]) / 2.0);
+            gain[i] = e.stiffness * theta * dt + e.damping;
+            let rate = m.jacobian.dot(v);
+            free[i] = m.jacobian.dot(v_free);
+            let c0 = |s: f64| e.stiffness * (delta[i] - s * e.backlash / 2.0 - beta * dt * rate);
+            elastic[i] = (c0(1.0), c0(-1.0));
         }
-        self.meshes
+        let (force, _) =
+            crate::sim::contact::MeshProblem::new(&d, dt, &gain, &elastic, &free).solve(basis)?;
+        Ok(self
+            .meshes
             .iter()
             .enumerate()
-            .map(|(i, m)| {
-                let f = if flank[i] * force[i] > 0.0 {
-                    force[i]
-                } else {
-                    0.0
-                };
-                MeshLoad {
-                    delta: delta[i],
-                    force: f,
-                    flank: if f > 0.0 {
-                        Flank::Positive
-                    } else if f < 0.0 {
-                        Flank::Negative
-                    } else {
-                        Flank::None
-                    },
-                    torque_a: f * m.element.radius_b * m.element.ratio,
-                    torque_b: -f * m.element.radius_b,
-                }
-            })
-            .collect()
+            .map(|(i, m)| m.element.load_with_force(delta[i], force[i]))
+            .collect())
     }
 }

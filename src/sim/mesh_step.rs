@@ -13,8 +13,9 @@
 //! What the step adds beyond the applied forces (gravity, Coriolis, joint damping) is
 //! thereby taken from the last step, one step old.
 
-use crate::sim::drive::MeshLoad;
-use crate::sim::drive_train::{DriveTrain, ImplicitWeights};
+use crate::sim::contact::ContactFailure;
+use crate::sim::drive::{Flank, MeshLoad};
+use crate::sim::drive_train::{DriveTrain, ImplicitWeights, MeshWeights};
 use crate::sim::world::World;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
@@ -30,20 +31,12 @@ pub enum MeshScheme {
 }
 
 impl MeshScheme {
-    /// The implicit scheme used by runs: theta 0.62, beta 0.38. A linear mesh oscillator's
-    /// amplitude then shrinks per step by `sqrt((1 + beta H) / (1 + theta H))`,
-    /// `H = (omega dt)^2`: a resolved mode (H small) gets a numerical damping ratio of
-    /// about `0.12 omega dt` (0.013 for a 167 Hz mode at 100 us), an unresolved one loses at
-    /// most 22 % of its amplitude per step. Chosen by `tests/implicit.rs` on the paper's
-    /// train at dt 100 us against the explicit scheme at 1 us: (0.65, 0.35) damps a
-    /// ~600 Hz force ripple 1.09 % of its mesh's peak off (bound 1 %); (0.6, 0.4) makes a
-    /// rattling line's impacts too elastic (44 band crossings against 59, bound 25 %);
-    /// (0.62, 0.38) gives 0.95 % and 46. (0.8, 0.2) and backward Euler (1, 0) make
-    /// impacts ever less elastic and joint errors 5-8 % off; (0.25, 0.25) goes unstable.
+    /// The implicit scheme used by runs: each mesh's numerical dashpot at most a tenth of
+    /// its physical damping ([`ImplicitWeights`] states the requirement and the weights
+    /// that follow from it).
     pub fn implicit() -> MeshScheme {
         MeshScheme::Implicit(ImplicitWeights {
-            theta: 0.62,
-            beta: 0.38,
+            numerical_damping: 0.1,
         })
     }
 }
@@ -57,26 +50,44 @@ pub struct MeshStepper {
     /// rapier's generalized accelerations of the last step (rad/s^2) and the generalized
     /// forces applied for it (N m).
     last: Option<(DVector<f64>, DVector<f64>)>,
+    /// The loaded flanks of the last step's contact problem (two per mesh: +, -), where the
+    /// next one starts pivoting.
+    basis: Vec<bool>,
+    /// Each mesh's weights at the step (derived at the first step).
+    weights: Vec<MeshWeights>,
+    /// Each mesh's consecutive loaded steps on its present flank (saturating; a mesh loaded
+    /// at the start counts as in a lasting contact).
+    age: Vec<u32>,
+    /// The flank each mesh was loaded on in the last step.
+    flank: Vec<Flank>,
 }
 
 impl MeshStepper {
     /// A stepper starting at rest (the first step's free acceleration is gravity's).
     pub fn new(scheme: MeshScheme) -> MeshStepper {
-        MeshStepper { scheme, last: None }
+        MeshStepper {
+            scheme,
+            last: None,
+            basis: Vec::new(),
+            weights: Vec::new(),
+            age: Vec::new(),
+            flank: Vec::new(),
+        }
     }
 
     /// The mesh loads for the step of `dt` s about to be taken from positions `p` and
-    /// velocities `v`, every other force of the step already applied to `world`.
+    /// velocities `v`, every other force of the step already applied to `world`; an error
+    /// if the implicit step's contact problem could not be solved.
     pub fn loads(
-        &self,
+        &mut self,
         drive: &DriveTrain,
         world: &World,
         p: &DVector<f64>,
         v: &DVector<f64>,
         dt: f64,
-    ) -> Vec<MeshLoad> {
+    ) -> Result<Vec<MeshLoad>, ContactFailure> {
         let MeshScheme::Implicit(weights) = self.scheme else {
-            return drive.loads(p, v);
+            return Ok(drive.loads(p, v));
         };
         // From rest (no last step), the free acceleration is gravity's and the forces'.
         let mut change = world.applied_forces(self.last.is_none());
@@ -90,13 +101,42 @@ impl MeshStepper {
             a_free += a_last;
         }
         let v_free = v + a_free * dt;
-        drive.implicit_loads(world, p, v, &v_free, dt, weights)
+        if self.weights.is_empty() {
+            self.weights = drive.elements().map(|e| weights.of_mesh(e, dt)).collect();
+            self.age = vec![u32::MAX; self.weights.len()];
+        }
+        let eps: Vec<f64> = self
+            .weights
+            .iter()
+            .zip(&self.age)
+            .map(|(w, &age)| {
+                if age < w.impact_steps {
+                    w.impact
+                } else {
+                    w.lasting
+                }
+            })
+            .collect();
+        drive.implicit_loads(world, p, v, &v_free, dt, &eps, &mut self.basis)
     }
 
     /// Apply the mesh loads and take the step.
     pub fn step(&mut self, drive: &DriveTrain, world: &mut World, loads: &[MeshLoad]) {
         super::progress::step_taken();
         drive.apply(world, loads);
+        if !self.age.is_empty() {
+            if self.flank.is_empty() {
+                self.flank = loads.iter().map(|l| l.flank).collect();
+            }
+            for ((age, flank), l) in self.age.iter_mut().zip(&mut self.flank).zip(loads) {
+                *age = if l.flank == Flank::None || l.flank != *flank {
+                    u32::from(l.flank != Flank::None)
+                } else {
+                    age.saturating_add(1)
+                };
+                *flank = l.flank;
+            }
+        }
         if matches!(self.scheme, MeshScheme::Implicit(_)) {
             let applied = world.applied_forces(false);
             world.step();
@@ -104,5 +144,87 @@ impl MeshStepper {
         } else {
             world.step();
         }
+    }
+}
+
+/// What the implicit step damps, at the design posture with every mesh in contact (lasting
+/// contacts' weights), beside the physical damping: [`ImplicitWeights`]' requirement 1 as
+/// the run sees it.
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
+pub struct StepDamping {
+    /// The lowest mesh mode, Hz.
+    pub lowest_mode_hz: f64,
+    /// Its physical damping ratio (modal: `phi^T C phi / (2 omega)`, phi mass-normalized).
+    pub lowest_mode_physical: f64,
+    /// Its numerical damping ratio: from the scheme's amplification factor at that mode,
+    /// with the mode's stiffness-weighted `theta - beta`.
+    pub lowest_mode_numerical: f64,
+    /// The highest frequency the step resolves, `1 / (20 dt)`, Hz.
+    pub resolved_limit_hz: f64,
+    /// The numerical damping ratio of a mode there, with the largest `theta - beta` of a
+    /// lasting contact.
+    pub resolved_limit_numerical: f64,
+    /// The smallest physical damping ratio of a mesh mode below the limit (None: no mesh
+    /// mode is resolved).
+    pub resolved_physical_min: Option<f64>,
+    /// The largest numerical over physical damping ratio of a mesh mode below the limit
+    /// (the requirement: at most the scheme's `numerical_damping`).
+    pub resolved_worst_fraction: Option<f64>,
+    /// Mesh modes below the limit.
+    pub resolved_modes: usize,
+    /// The meshes' restitution in an impact under the contact law (smallest, largest).
+    pub restitution: (f64, f64),
+    /// `theta - beta` of impacts (smallest, largest).
+    pub impact_weights: (f64, f64),
+    /// `theta - beta` of lasting contacts (smallest, largest).
+    pub lasting_weights: (f64, f64),
+}
+
+/// What the implicit scheme `weights` damps on a mechanism's drive at step `dt` (s).
+pub fn step_damping(
+    mech: &crate::train::mechanism::Mechanism,
+    drive: &DriveTrain,
+    weights: &ImplicitWeights,
+    dt: f64,
+) -> StepDamping {
+    use crate::sim::drive_train::{amplification, damping_ratio_of};
+    let per_mesh: Vec<MeshWeights> = drive.elements().map(|e| weights.of_mesh(e, dt)).collect();
+    let range = |x: &mut dyn Iterator<Item = f64>| {
+        x.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        })
+    };
+    let lasting: Vec<f64> = per_mesh.iter().map(|w| w.lasting).collect();
+    let numerical = |omega: f64, eps: f64| {
+        let (magnitude, phase) =
+            amplification(omega, 0.0, dt, (1.0 + eps) / 2.0, (1.0 - eps) / 2.0);
+        damping_ratio_of(magnitude, phase)
+    };
+    let limit = 1.0 / (20.0 * dt);
+    let n = mech.arm.dof();
+    let modes: Vec<(f64, f64, f64)> = drive
+        .modes(mech, &mech.posture, &lasting)
+        .into_iter()
+        .skip(n)
+        .map(|m| (m.omega, m.physical_damping, numerical(m.omega, m.weight)))
+        .collect();
+    let (lowest, physical, num) = modes.first().copied().unwrap_or((0.0, 0.0, 0.0));
+    let resolved: Vec<&(f64, f64, f64)> = modes
+        .iter()
+        .filter(|m| m.0 / (2.0 * std::f64::consts::PI) < limit)
+        .collect();
+    let max_lasting = lasting.iter().copied().fold(0.0, f64::max);
+    StepDamping {
+        lowest_mode_hz: lowest / (2.0 * std::f64::consts::PI),
+        lowest_mode_physical: physical,
+        lowest_mode_numerical: num,
+        resolved_limit_hz: limit,
+        resolved_limit_numerical: numerical(2.0 * std::f64::consts::PI * limit, max_lasting),
+        resolved_physical_min: resolved.iter().map(|m| m.1).reduce(f64::min),
+        resolved_worst_fraction: resolved.iter().map(|m| m.2 / m.1).reduce(f64::max),
+        resolved_modes: resolved.len(),
+        restitution: range(&mut drive.elements().map(|e| e.restitution())),
+        impact_weights: range(&mut per_mesh.iter().map(|w| w.impact)),
+        lasting_weights: range(&mut lasting.iter().copied()),
     }
 }

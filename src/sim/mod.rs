@@ -12,6 +12,7 @@
 //! than the `preload_hold` time constant (abrupt drops of the internal preload ring the
 //! drive). Each motor applies only its own direction, clamped to its limit.
 
+pub mod contact;
 mod controller;
 pub mod drive;
 pub mod drive_train;

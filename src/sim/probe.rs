@@ -229,7 +229,9 @@ pub fn probe(
                 holding[j] += -h.stiffness[j] * (pos[j] - q0[j]);
             }
         }
-        let loads = stepper.loads(&drive, &world, &pos, &vel, p.dt);
+        let loads = stepper
+            .loads(&drive, &world, &pos, &vel, p.dt)
+            .map_err(|e| Divergence::contact(t, &e))?;
         if step % every == 0 {
             let tau = &controller.a * &xi;
             observer(&Sample {

@@ -302,6 +302,8 @@ impl<'a> Tracker<'a> {
         let mut world = World::new(mech, &mech.posture, c.gravity, self.prepared.dt, 1);
         world.displace(&(self.world.positions() - world::design_positions(mech)));
         world.set_velocities(&self.world.velocities());
+        // The implicit step's M^-1 at the fork's own configuration, not the design posture's.
+        world.factor_mass();
         let mut fork = Self::assemble(
             self.prepared,
             self.trajectory.clone(),
@@ -410,7 +412,10 @@ impl<'a> Tracker<'a> {
                 // Friction under the meshes' loads at the step's start.
                 f.apply(&c.plant, &mut self.world, &v, &self.drive.loads(&p, &v), dt);
             }
-            let loads = self.stepper.loads(&self.drive, &self.world, &p, &v, dt);
+            let loads = self
+                .stepper
+                .loads(&self.drive, &self.world, &p, &v, dt)
+                .map_err(|e| Divergence::contact(t, &e))?;
             if update {
                 observer(&Sample {
                     time: t,
@@ -636,7 +641,8 @@ pub fn track(
     Ok(tracker.stats())
 }
 
-/// A run that stopped because the simulation diverged.
+/// A run that stopped: the simulation diverged, its mesh contact problem was not solved,
+/// or it was interrupted.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Divergence {
     /// Simulated time, s.
@@ -646,6 +652,15 @@ pub struct Divergence {
 }
 
 impl Divergence {
+    /// A run stopped at time `t` (s) because the implicit step's mesh contact problem was
+    /// not solved: a run never goes on with forces it could not compute.
+    pub fn contact(t: f64, failure: &crate::sim::contact::ContactFailure) -> Divergence {
+        Divergence {
+            time: t,
+            quantity: format!("{CONTACT}{failure}"),
+        }
+    }
+
     /// Whether the run was interrupted (Ctrl-C) rather than diverging.
     pub fn is_interrupt(&self) -> bool {
         self.quantity == INTERRUPTED
@@ -666,6 +681,8 @@ impl std::fmt::Display for Divergence {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         if self.quantity == INTERRUPTED {
             write!(f, "the run was interrupted at t = {:.6} s", self.time)
+        } else if let Some(why) = self.quantity.strip_prefix(CONTACT) {
+            write!(f, "the run stopped at t = {:.6} s: {why}", self.time)
         } else {
             write!(
                 f,
@@ -675,6 +692,9 @@ impl std::fmt::Display for Divergence {
         }
     }
 }
+
+/// How the quantity of a run stopped by its contact problem begins.
+const CONTACT: &str = "mesh contact: ";
 
 /// The quantity of a run stopped by [`interrupt`].
 const INTERRUPTED: &str = "interrupted (Ctrl-C)";

@@ -89,6 +89,8 @@ pub struct Verification {
     pub modes: sim::Modes,
     /// How mesh forces enter a step.
     pub mesh_scheme: sim::MeshScheme,
+    /// What the implicit step damps beside the physical damping (None: explicit scheme).
+    pub step_damping: Option<sim::mesh_step::StepDamping>,
     /// Time step, s.
     pub dt: f64,
     /// The bounds on the time step, s.
@@ -538,6 +540,16 @@ impl Verification {
             label: mech.structure.clone(),
             modes: p.modes,
             mesh_scheme: p.conditions.mesh_scheme,
+            step_damping: match p.conditions.mesh_scheme {
+                sim::MeshScheme::Implicit(w) => Some(sim::mesh_step::step_damping(
+                    mech,
+                    &sim::drive_train::DriveTrain::new(mech, &sim::world::design_positions(mech))
+                        .expect("analysed train"),
+                    &w,
+                    p.dt,
+                )),
+                sim::MeshScheme::Explicit => None,
+            },
             dt: p.dt,
             time_step: p.step.clone(),
             bandwidth: p.conditions.bandwidth,
