@@ -203,6 +203,10 @@ fn the_step_damps_what_its_requirements_allow() {
         };
         let d = step_damping(&p.mech, &drive, &weights, p.dt);
         eprintln!("{name}: {d:?}");
+        assert!(
+            d.resolved_modes > 0 && d.resolved_worst_fraction.is_some(),
+            "{name}: modes to judge"
+        );
         // Requirement 1. The weights hold each mesh's numerical dashpot to a tenth of its
         // physical one to first order in omega dt; the amplification factor is exact, so
         // the bound allows the second-order term at the resolution limit (omega dt = pi/10:
@@ -239,7 +243,19 @@ fn the_step_damps_what_its_requirements_allow() {
             // (bisected to 1e-12 of eps; a resolved impact rebounds at most at it).
             let target = e.restitution();
             let (rebound, steps) = impact(e, p.dt, w.impact);
-            assert!(steps == w.impact_steps && steps >= 1);
+            assert!(steps == w.impact_steps && steps >= 2);
+            // The law's restitution is the limit of the step's own impact as dt -> 0 (the
+            // contact resolved, no numerical dashpot).
+            let (resolved, _) = impact(
+                e,
+                2.0 * std::f64::consts::PI / e.contact_frequency() / 400.0,
+                0.0,
+            );
+            assert!(
+                (resolved.0 - target).abs() < 0.01,
+                "{name}: {} vs {target}",
+                resolved.0
+            );
             if w.impact > w.lasting {
                 assert!(
                     (rebound.0 - target).abs() < 1e-6,

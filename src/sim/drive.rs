@@ -16,11 +16,11 @@ pub use crate::design::allocation::{Distribution, distribute};
 /// Which flank of the teeth carries the load: the sign of the mesh force.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub enum Flank {
-    /// Positive force (the side `delta > b/2`).
+    /// Positive force (towards the side `delta > b/2`).
     Positive,
     /// No force: no contact.
     None,
-    /// Negative force (the side `delta < -b/2`).
+    /// Negative force (towards the side `delta < -b/2`).
     Negative,
 }
 
@@ -114,22 +114,18 @@ impl MeshElement {
         self.damping / (2.0 * (self.stiffness * self.inertia).sqrt())
     }
 
-    /// Coefficient of restitution of an impact on one flank under the contact law: the
-    /// oscillator `m x'' + d x' + c x = 0` from `x = 0`, `x' = v0` until its force
-    /// `c x + d x'` returns to zero (the flank never pulls), exit rate over entry rate.
-    /// Underdamped, the force vanishes at `omega_d t = pi - atan(2 zeta sqrt(1 - zeta^2) /
-    /// (1 - 2 zeta^2))`; from `zeta >= 1/sqrt 2` on it vanishes only as the gears stop, and
-    /// the restitution is taken as 0.
+    /// Coefficient of restitution of an impact on one flank under the contact law: the force
+    /// `F = c x + d x'` (x the penetration) obeys the oscillator's own equation
+    /// `m F'' + d F' + c F = 0` and starts at zero (the law pushes from `x = -d x'/c` on), so
+    /// it returns to zero after half a damped period with the state scaled by
+    /// `e = exp(-pi zeta / sqrt(1 - zeta^2))`, exit rate over entry rate; 0 from `zeta >= 1`
+    /// on (the gears stop together).
     pub fn restitution(&self) -> f64 {
         let zeta = self.damping_ratio();
-        if zeta >= std::f64::consts::FRAC_1_SQRT_2 {
+        if zeta >= 1.0 {
             return 0.0;
         }
-        let root = (1.0 - zeta * zeta).sqrt();
-        let phase = std::f64::consts::PI - (2.0 * zeta * root).atan2(1.0 - 2.0 * zeta * zeta);
-        // x' / v0 = e^{-zeta omega t} (cos - zeta / root sin) at omega_d t = phase.
-        let rate = (-zeta / root * phase).exp() * (phase.cos() - zeta / root * phase.sin());
-        -rate
+        (-std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp()
     }
 
     /// Potential energy of the elastic part, J.

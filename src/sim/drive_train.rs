@@ -458,7 +458,8 @@ pub struct MeshWeights {
     pub lasting: f64,
     /// `theta - beta` while an impact lasts.
     pub impact: f64,
-    /// Steps the step's own impact of this mesh lasts.
+    /// Steps the impact weights apply from a mesh's first loaded step: the steps the
+    /// step's own impact of this mesh stays loaded, and the step it lets go.
     pub impact_steps: u32,
 }
 
@@ -504,7 +505,7 @@ impl ImplicitWeights {
 /// The implicit step's own impact of a mesh's contact oscillator (mass `inertia`, the
 /// mesh's stiffness and damping) on one flank at step `dt` (s) with `theta - beta = eps`:
 /// the mean restitution over entry instants spread evenly through a step, and the most
-/// steps an impact stayed loaded. A linear problem: the entry rate sets only the scale.
+/// steps an impact stayed loaded plus the step it let go. A linear problem: the entry rate sets only the scale.
 pub fn impact(e: &MeshElement, dt: f64, eps: f64) -> (Restitution, u32) {
     let (theta, beta) = ((1.0 + eps) / 2.0, (1.0 - eps) / 2.0);
     let (c, d, m) = (e.stiffness, e.damping, e.inertia);
@@ -533,7 +534,7 @@ pub fn impact(e: &MeshElement, dt: f64, eps: f64) -> (Restitution, u32) {
         total += -v;
         longest = longest.max(loaded);
     }
-    (Restitution(total / ENTRIES as f64), longest)
+    (Restitution(total / ENTRIES as f64), longest + 1)
 }
 
 /// A coefficient of restitution: exit rate over entry rate.

@@ -167,8 +167,9 @@ pub struct StepDamping {
     /// The smallest physical damping ratio of a mesh mode below the limit (None: no mesh
     /// mode is resolved).
     pub resolved_physical_min: Option<f64>,
-    /// The largest numerical over physical damping ratio of a mesh mode below the limit
-    /// (the requirement: at most the scheme's `numerical_damping`).
+    /// The largest numerical over physical damping ratio of a physically damped mesh mode
+    /// below the limit (the requirement: at most the scheme's `numerical_damping`; None if
+    /// there is none).
     pub resolved_worst_fraction: Option<f64>,
     /// Mesh modes below the limit.
     pub resolved_modes: usize,
@@ -221,7 +222,11 @@ pub fn step_damping(
         resolved_limit_hz: limit,
         resolved_limit_numerical: numerical(2.0 * std::f64::consts::PI * limit, max_lasting),
         resolved_physical_min: resolved.iter().map(|m| m.1).reduce(f64::min),
-        resolved_worst_fraction: resolved.iter().map(|m| m.2 / m.1).reduce(f64::max),
+        resolved_worst_fraction: resolved
+            .iter()
+            .filter(|m| m.1 > 0.0)
+            .map(|m| m.2 / m.1)
+            .reduce(f64::max),
         resolved_modes: resolved.len(),
         restitution: range(&mut drive.elements().map(|e| e.restitution())),
         impact_weights: range(&mut per_mesh.iter().map(|w| w.impact)),
