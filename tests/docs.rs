@@ -181,8 +181,10 @@ fn rbr_flags() -> Vec<(String, BTreeSet<String>)> {
 }
 
 /// Flags of other tools that the docs may mention on their own (cargo's, the rerun viewer's).
-const OTHER_TOOLS_FLAGS: [&str; 10] = [
+const OTHER_TOOLS_FLAGS: [&str; 12] = [
     "--release",
+    "--include-ignored",
+    "--nocapture",
     "--no-default-features",
     "--message-format",
     "--bench",

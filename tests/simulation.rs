@@ -6,6 +6,7 @@
 use nalgebra::{DVector, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rbr::sim::MeshScheme;
 use rbr::sim::world::World;
 mod common;
 use common::mechanism;
@@ -325,16 +326,7 @@ fn implicit_meshes_conserve_energy_at_the_run_time_step() {
     );
     let dt = p.dt;
     assert!(dt >= 5e-5, "the run time step, {dt} s");
-    let a = rbr::train::structure_matrix(&mech.arm, &mech.posture, &mech.train).unwrap();
-    let direction: Vec<i8> = mech.train.motors.iter().map(|m| m.direction).collect();
-    let xi0 = rbr::design::null_vector(&a, &direction);
-    let preload = mech
-        .train
-        .motors
-        .iter()
-        .map(|m| m.preload)
-        .fold(0.0, f64::max);
-    let xi: Vec<f64> = (&xi0 * (preload / xi0.amin())).iter().copied().collect();
+    let xi = common::preload_torques(&mech);
     let start = rbr::sim::drive_train::preload_displacement(
         &mech,
         &rbr::sim::drive_train::static_mesh_forces(&mech, &xi),
@@ -397,4 +389,99 @@ fn implicit_meshes_conserve_energy_at_the_run_time_step() {
     );
     assert!(loaded, "the preload keeps every mesh in contact");
     assert!(worst < 2e-3 * kinetic0, "energy drift {worst} J");
+}
+
+#[test]
+fn an_excited_mesh_mode_decays_at_its_physical_damping() {
+    // The paper's train, no gravity, every motor holding the null-space preload, the meshes
+    // at their static deflection plus the lowest mesh mode's shape (scaled so every mesh
+    // stays loaded: a linear problem). The mode's energy, from its coordinate
+    // `eta = phi^T M (p - p_eq)` and rate, averaged over a period at the start and 0.5 s
+    // later, decays at `2 sigma`, sigma = (zeta_physical + zeta_numerical) omega. The step
+    // adds at most a tenth of the physical damping (`ImplicitWeights`), so
+    // sigma / (zeta_physical omega) must lie in [0.95, 1.15]: 1 to 1.1, with 5 % for the
+    // period average and the weak coupling of the modes by the meshes' non-proportional
+    // damping. A step that damps as much numerically as physically fails the bound.
+    let mech = mechanism("chen-yao-3dof");
+    let n = mech.arm.dof();
+    let p = rbr::sim::Prepared::new(
+        &mech,
+        &rbr::sim::Conditions {
+            gravity: Vector3::zeros(),
+            ..rbr::sim::Conditions::default()
+        },
+    );
+    let dt = p.dt;
+    let xi = common::preload_torques(&mech);
+    let forces = rbr::sim::drive_train::static_mesh_forces(&mech, &xi);
+    let equilibrium = rbr::sim::drive_train::preload_displacement(&mech, &forces);
+    let drive =
+        rbr::sim::drive_train::DriveTrain::new(&mech, &rbr::sim::world::design_positions(&mech))
+            .unwrap();
+    let modes = drive.modes(&mech, &mech.posture, &vec![0.0; drive.elements().count()]);
+    let mode = &modes[n];
+    let mass = rbr::sim::world::full_mass_matrix(&mech, &mech.posture);
+    // Each mesh's force in the mode against its static one.
+    let deflection_of = |dp: &DVector<f64>| {
+        let world = World::new(&mech, &mech.posture, Vector3::zeros(), dt, 1);
+        let p0 = world.positions();
+        drive
+            .loads(&(&p0 + dp), &DVector::zeros(p0.len()))
+            .iter()
+            .map(|l| l.force)
+            .collect::<Vec<f64>>()
+    };
+    let static_forces = deflection_of(&equilibrium);
+    let unit = deflection_of(&(&equilibrium + &mode.shape));
+    let scale = static_forces
+        .iter()
+        .zip(&unit)
+        .map(|(s, u)| 0.2 * s.abs() / (u - s).abs().max(f64::MIN_POSITIVE))
+        .fold(f64::INFINITY, f64::min);
+    let decay = |weights: rbr::sim::drive_train::ImplicitWeights| {
+        let mut world = World::new(&mech, &mech.posture, Vector3::zeros(), dt, 1);
+        let p_eq = world.positions() + &equilibrium;
+        world.displace(&(&equilibrium + &mode.shape * scale));
+        world.factor_mass();
+        let mut stepper = rbr::sim::MeshStepper::new(rbr::sim::MeshScheme::Implicit(weights));
+        let period = (2.0 * std::f64::consts::PI / mode.omega / dt).round() as usize;
+        let total = (0.5 / dt).round() as usize;
+        let mut energy = Vec::new();
+        let mut loaded = true;
+        for _ in 0..total + period {
+            let (pos, vel) = (world.positions(), world.velocities());
+            let eta = (mode.shape.transpose() * &mass * (&pos - &p_eq))[0];
+            let rate = (mode.shape.transpose() * &mass * &vel)[0];
+            energy.push(0.5 * (rate * rate + mode.omega.powi(2) * eta * eta));
+            world.reset_torques();
+            rbr::sim::world::apply_motor_torques(&mut world, &mech.train, &xi);
+            let loads = stepper.loads(&drive, &world, &pos, &vel, dt).unwrap();
+            loaded &= loads.iter().all(|l| l.force != 0.0);
+            stepper.step(&drive, &mut world, &loads);
+        }
+        assert!(loaded, "every mesh stays loaded");
+        let mean = |from: usize| energy[from..from + period].iter().sum::<f64>() / period as f64;
+        let sigma = (mean(0) / mean(total)).ln() / (2.0 * total as f64 * dt);
+        sigma / (mode.physical_damping * mode.omega)
+    };
+    let MeshScheme::Implicit(weights) = rbr::sim::MeshScheme::implicit() else {
+        unreachable!()
+    };
+    let ratio = decay(weights);
+    let coarse = decay(rbr::sim::drive_train::ImplicitWeights {
+        numerical_damping: 1.0,
+    });
+    eprintln!(
+        "lowest mesh mode {:.1} Hz, physical damping ratio {:.3e}: decay {ratio:.4} x the physical (with a dashpot as large as the physical: {coarse:.4} x)",
+        mode.omega / (2.0 * std::f64::consts::PI),
+        mode.physical_damping
+    );
+    assert!(
+        (0.95..=1.15).contains(&ratio),
+        "decay {ratio} x the physical"
+    );
+    assert!(
+        coarse > 1.15,
+        "the bound fails for a step damping as much as the physics: {coarse}"
+    );
 }

@@ -35,10 +35,12 @@ pub struct DriveTrain {
 }
 
 /// A mode of the drive with every mesh in contact ([`DriveTrain::modes`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct DriveMode {
     /// Angular frequency, rad/s.
     pub omega: f64,
+    /// The mode shape over the generalized coordinates, mass-normalized (`phi^T M phi = 1`).
+    pub shape: DVector<f64>,
     /// Physical damping ratio (modal, from the meshes' dampers).
     pub physical_damping: f64,
     /// The meshes' weights averaged by their share of the mode's strain energy.
@@ -381,6 +383,7 @@ impl DriveTrain {
                     .sum();
                 DriveMode {
                     omega,
+                    shape: phi.clone(),
                     physical_damping: if omega > 0.0 {
                         (phi.transpose() * &c * &phi)[0] / (2.0 * omega)
                     } else {

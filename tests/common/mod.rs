@@ -6,6 +6,8 @@ use rbr::model::Model;
 use rbr::train::mechanism::Mechanism;
 use std::path::Path;
 
+pub mod runs;
+
 /// `models/<name>.toml`, validated.
 pub fn model(name: &str) -> Model {
     rbr::model::load(
@@ -85,4 +87,20 @@ pub fn tempdir() -> std::io::Result<TempDir> {
     }
     std::fs::create_dir_all(&dir)?;
     Ok(TempDir(dir))
+}
+
+/// Motor torques (N m) of the null-space preload alone: the signed null vector of the
+/// structure matrix at the design posture, scaled so its least torque is the largest motor
+/// preload (no joint torque).
+pub fn preload_torques(mech: &Mechanism) -> Vec<f64> {
+    let a = rbr::train::structure_matrix(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let direction: Vec<i8> = mech.train.motors.iter().map(|m| m.direction).collect();
+    let xi0 = rbr::design::null_vector(&a, &direction);
+    let preload = mech
+        .train
+        .motors
+        .iter()
+        .map(|m| m.preload)
+        .fold(0.0, f64::max);
+    (&xi0 * (preload / xi0.amin())).iter().copied().collect()
 }
