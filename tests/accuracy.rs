@@ -1,19 +1,21 @@
-//! The implicit step over whole runs, against the explicit reference, on three kinds of
-//! train: the paper's, a gravity-loaded third-party arm (UR5e, first three joints) and the
+//! The implicit step over whole runs (the scenario's trajectory and duration, the failure
+//! forked at the last controller update before half-way), against the explicit reference,
+//! on three kinds of train: the paper's, a gravity-loaded third-party arm (UR5e, first three joints) and the
 //! double pendulum. Slow (the reference steps at a tenth of the stiffest mesh period): a
 //! test binary of its own.
 //!
 //! The reference is shown converged by halving its step, and every bound is stated before
 //! the comparison:
 //! - whole `reversal` (every mesh stays loaded, so forces compare as they are): the
-//!   reference's per-mesh smallest force moves by at most 0.2 % on halving (a fifth of the
-//!   1 % bound it is used for); the implicit step's per-mesh smallest force and the
+//!   reference's per-mesh smallest force and its joint errors move by at most a fifth of
+//!   the bounds they are used for on halving (0.2 %, 0.4 %); the implicit step's per-mesh smallest force and the
 //!   backlash-free margin within 1 %, contact losses and force reversals equal, largest
 //!   and RMS joint errors within 2 %;
 //! - whole `conventional` and `failure-motor1` (rattling: the instant of each bounce does
 //!   not converge, so converged statistics are compared): the mean force of each mesh
-//!   within 1 % of its peak, the band crossings in total within 25 % (a count of some 60
-//!   scatters by sqrt(60)/60 = 13 % from chaos alone; 25 % is two such), the joint errors
+//!   within 1 % of its peak, the band crossings in total within 25 % (a count of N
+//!   scatters by about sqrt(N)/N from chaos alone: 13 % for the smallest reference count
+//!   first measured on these trains, 60; 25 % is two such), the joint errors
 //!   within 2 % — each on top of the reference's own spread between its step and half of
 //!   it — and the same set of meshes losing contact.
 

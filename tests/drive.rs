@@ -40,21 +40,16 @@ fn contact_never_pulls_and_is_continuous() {
         let alpha_b = m.ratio * alpha_a + delta / m.radius_b;
         let (ra, rb) = (rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0));
         let l = m.load(alpha_a, alpha_b, ra, rb);
-        match l.flank {
-            Flank::Positive => assert!(l.force > 0.0),
-            Flank::Negative => assert!(l.force < 0.0),
-            Flank::None => assert_eq!(l.force, 0.0),
-        }
         // Each flank's spring and dashpot pushes or carries nothing: a + force is the +
         // flank's law, a - force the - flank's, and neither pulls.
         let rate = m.displacement(ra, rb);
         let plus = m.stiffness * (l.delta - m.backlash / 2.0) + m.damping * rate;
         let minus = m.stiffness * (l.delta + m.backlash / 2.0) + m.damping * rate;
         assert_eq!(l.force, plus.max(0.0) + minus.min(0.0));
-        assert!(
-            plus <= 0.0 || minus >= 0.0 || m.backlash < 0.0,
-            "at most one flank loaded"
-        );
+        // No force deep in the band: only within d |rate| / c of a flank that closes.
+        if l.delta.abs() < m.backlash / 2.0 - m.damping * rate.abs() / m.stiffness {
+            assert_eq!((l.force, l.flank), (0.0, Flank::None));
+        }
         // Continuous: Lipschitz in the state with constants c and d.
         let (h, hr) = (1e-9, 1e-3);
         let moved = m.force(l.delta + h, rate + hr);

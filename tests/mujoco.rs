@@ -1,8 +1,8 @@
 //! A second engine: MuJoCo (PyPI `mujoco`, installed by .ci/run) reads the emitted
 //! mechanism, each mesh a fixed tendon carrying rbr's contact law at geometric stiffness, and
 //! replays rbr's logged `reversal` (`--log-every 1`) over 20 horizons of 20 ms, each started
-//! from rbr's logged state, explicitly at a twentieth of the stiffest mesh's own period
-//! (`tests/tools/check_mujoco.py`).
+//! from rbr's logged state, explicitly at a twentieth of the stiffest two-gear mesh
+//! oscillator's period (`tests/tools/check_mujoco.py`).
 //!
 //! Bounds, stated before the comparison: rbr's mesh forces within 1 % of each mesh's peak,
 //! per-mesh smallest force within 0.5 %, equal contact-loss counts, and the script's own
@@ -108,7 +108,7 @@ fn mujoco_replays_rbr_reversals_within_the_bounds() {
             &["--stiffness-scale", "1.05", "--horizons", "3"],
         );
         assert!(
-            stiff["worst_force_error"].as_f64().unwrap() > 0.01,
+            stiff["worst_force_error_after_start"].as_f64().unwrap() > 0.01,
             "{name}: the check fails for meshes 5 % stiffer"
         );
     }

@@ -419,6 +419,13 @@ fn an_excited_mesh_mode_decays_at_its_physical_damping() {
         rbr::sim::drive_train::DriveTrain::new(&mech, &rbr::sim::world::design_positions(&mech))
             .unwrap();
     let modes = drive.modes(&mech, &mech.posture, &vec![0.0; drive.elements().count()]);
+    // The arm's n free motions come first (numerically zero against the stiffest mode,
+    // as `natural_frequencies` has them).
+    let stiffest = modes.last().unwrap().omega;
+    assert!(
+        modes[n - 1].omega < 1e-6 * stiffest && modes[n].omega > 1e-5 * stiffest,
+        "the arm's {n} free motions come first"
+    );
     let mode = &modes[n];
     let mass = rbr::sim::world::full_mass_matrix(&mech, &mech.posture);
     // Each mesh's force in the mode against its static one.

@@ -13,20 +13,25 @@ joints from the root to its bearing, less those from the root to the carrier). T
 stiffness: per flank a spring and a dashpot that never pull,
 `max(0, c (delta - b/2) + d r) + min(0, c (delta + b/2) + d r)`, damping `2 zeta sqrt(c m)`
 with m the two gears' axial inertias reduced to the line of action, applied explicitly at a
-twentieth of the stiffest mesh's own period. `--stiffness-scale` scales every mesh's
-stiffness (a negative control).
+twentieth of the period of the stiffest two-gear mesh oscillator (about a fourteenth of the
+coupled stiffest mode's). `--stiffness-scale` scales every mesh's stiffness, its damping
+ratio kept (a negative control). The run's step, plant and faults are read from its
+`/verdicts` message: an ideal plant without faults is required.
 
 The run's motor torques (`/motors/applied_Nm`, every controller update: `--log-every 1`) are
-replayed over `N` horizons of `T` ms spread evenly over the run, each started from rbr's
-logged state (its rates advanced half of rbr's step, to the logged instant). At every update
-inside a horizon the mean MuJoCo force over rbr's step from that instant is compared with the
-force rbr logged for the step.
+replayed over `N` horizons of `T` ms spread evenly over the run after its first tenth, each
+started from rbr's logged state (its rates advanced half of rbr's step, to the logged
+instant). At every update inside a horizon MuJoCo's mean force over rbr's step centred on
+that instant (the impulse rbr's leapfrog step carries) is compared with the force rbr
+logged for the step.
 
 Prints one line per horizon and a summary; with --json, the figures as one JSON object:
-`worst_force_error` (largest difference over each mesh's peak), `smallest_force_error`
-(per-mesh smallest force over the horizons, largest relative difference),
-`contact_losses` (MuJoCo's and rbr's counts over the horizons), `offset_residual_m`
-(largest disagreement of the script's tendon kinematics with rbr's logged deflections).
+`worst_force_error` (largest difference over each mesh's peak), the same
+`worst_force_error_after_start` leaving out each horizon's first update (where MuJoCo still
+has rbr's state), `smallest_force_error` (per-mesh smallest force after each horizon's first
+update, largest relative difference), `contact_losses` (MuJoCo's and rbr's counts, both at
+rbr's updates), `offset_residual_m` (largest disagreement of the script's tendon kinematics
+with rbr's logged deflections).
 """
 
 import argparse
@@ -90,7 +95,10 @@ class Mechanism:
         self.motors = root.findall(f"{RBR}motor")
 
     def moving(self, joint):
-        return joint.get("type") in ("revolute", "continuous")
+        kind = joint.get("type")
+        if kind not in ("revolute", "continuous", "fixed"):
+            raise SystemExit(f"joint `{joint.get('name')}`: type {kind} is not handled")
+        return kind != "fixed"
 
     def mjcf(self, dt, gravity):
         """The MJCF text of the tree."""
@@ -153,7 +161,7 @@ def decode(path):
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _, channel, message, decoded in reader.iter_decoded_messages(
-            topics=["/joint_states", "/gear_states", "/motors/applied_Nm", "/meshes/force_N", "/meshes/deflection_m"]
+            topics=["/joint_states", "/gear_states", "/motors/applied_Nm", "/meshes/force_N", "/meshes/deflection_m", "/verdicts"]
         ):
             topics.setdefault(channel.topic, []).append((message.log_time * 1e-9, decoded))
     return topics
@@ -172,7 +180,6 @@ def main():
     ap.add_argument("--stiffness-scale", type=float, default=1.0)
     ap.add_argument("--horizons", type=int, default=20)
     ap.add_argument("--horizon-ms", type=float, default=20.0)
-    ap.add_argument("--rbr-dt", type=float, default=1e-4, help="rbr's time step, s")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -181,6 +188,16 @@ def main():
     for t in ("/joint_states", "/gear_states", "/motors/applied_Nm", "/meshes/force_N", "/meshes/deflection_m"):
         if t not in log:
             raise SystemExit(f"{args.mcap}: no {t} messages (log with --log-every 1)")
+    # The run's conditions, from its own log: its step, an ideal plant, no faults.
+    conditions = json.loads(log["/verdicts"][-1][1].data) if "/verdicts" in log else None
+    if conditions is None:
+        raise SystemExit(f"{args.mcap}: no /verdicts message (a run rbr finished)")
+    plant, faults = conditions["plant"], conditions["faults"]
+    if any(plant[k] for k in ("mesh_loss", "bearing_friction", "bearing_viscous", "joint_counts", "motor_counts", "latency", "inertia_error")):
+        raise SystemExit(f"{args.mcap}: the run's plant is not ideal ({plant}); replay an ideal-plant run")
+    if faults["reversed_line"] is not None or faults["no_preload"] or faults["backlash_scale"] != 1.0:
+        raise SystemExit(f"{args.mcap}: the run has injected faults ({faults}); replay a run without")
+    rbr_dt = float(conditions["dt"])
     times = np.array([t for t, _ in log["/joint_states"]])
     period = float(np.median(np.diff(times)))
     names = list(log["/joint_states"][0][1].name) + list(log["/gear_states"][0][1].name)
@@ -272,7 +289,7 @@ def main():
         ja = floats(mech.gears[ga].get("inertia"))[2]
         jb = floats(mech.gears[gb].get("inertia"))[2]
         inertia = 1.0 / (ra * ra / ja + rb * rb / jb)
-        d[i] = 2.0 * float(m.get("damping_ratio")) * math.sqrt(float(m.get("stiffness")) * inertia)
+        d[i] = 2.0 * float(m.get("damping_ratio")) * math.sqrt(c[i] * inertia)
         b[i] = float(m.get("backlash"))
         own_freq[i] = math.sqrt(c[i] / inertia)
     offset = pos @ jac.T - deflections
@@ -280,57 +297,73 @@ def main():
     offset = offset[0]
 
     dt = 2 * math.pi / own_freq.max() / 20.0
-    sub = max(1, round(args.rbr_dt / dt))
-    dt = args.rbr_dt / sub
+    sub = max(1, round(rbr_dt / dt))
+    dt = rbr_dt / sub
     steps_per_update = round(period / dt)
     model = mujoco.MjModel.from_xml_string(mech.mjcf(dt, (0.0, 0.0, -9.81)))
     data = mujoco.MjData(model)
     # MuJoCo's coordinates in rbr's order.
     qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in names])
     dadr = np.array([model.jnt_dofadr[model.joint(n).id] for n in names])
+    # A motor's torque pair (rotor +tau u, stator -tau u) is a generalized force on the
+    # rotor's own joint alone when the stator is the rotor's parent link and u its joint axis.
+    for m in mech.motors:
+        j = mech.child_joint[m.get("rotor")]
+        axis = floats(j.find("axis").get("xyz"))
+        if j.find("parent").get("link") != m.get("stator") or axis != [0.0, 0.0, 1.0]:
+            raise SystemExit(f"{args.urdf}: motor `{m.get('name')}`: stator `{m.get('stator')}` is not its rotor's parent link about z; not handled")
     rotor = [index[mech.child_joint[m.get("rotor")].get("name")] for m in mech.motors]
 
     updates = int(round(args.horizon_ms * 1e-3 / period))
-    starts = np.linspace(1, len(times) - updates - 2, args.horizons).astype(int)
+    # Horizons spread over the run after its first tenth (the arm leaves the static preload).
+    starts = np.linspace(len(times) // 10, len(times) - updates - 2, args.horizons).astype(int)
     peak = np.abs(forces).max(axis=0)
     worst = 0.0
+    worst_later = 0.0
     smallest_mj = np.full(count, np.inf)
     smallest_rbr = np.full(count, np.inf)
     losses_mj = 0
     losses_rbr = 0
+    half = sub // 2
     for h, k0 in enumerate(starts):
         mujoco.mj_resetData(model, data)
         data.qpos[qadr] = pos[k0]
         # rbr's rates lag its positions by half its step: advanced to the logged instant.
-        data.qvel[dadr] = vel[k0] + (vel[k0 + 1] - vel[k0]) * (args.rbr_dt / 2.0) / period
+        data.qvel[dadr] = vel[k0] + (vel[k0 + 1] - vel[k0]) * (rbr_dt / 2.0) / period
         horizon_worst = 0.0
-        loaded_mj = np.abs(forces[k0]) > 0
+        fine = []
         for k in range(k0, k0 + updates):
             tau = np.zeros(model.nv)
             for m, r in enumerate(rotor):
                 tau[dadr[r]] += motors[k, m]
-            window = []
-            for s in range(steps_per_update):
+            for s_ in range(steps_per_update):
                 q = data.qpos[qadr]
                 v = data.qvel[dadr]
                 f = law(jac @ q - offset, jac @ v, c, d, b)
-                if s < sub:
-                    window.append(f)
-                loaded = np.abs(f) > 0
-                losses_mj += int(np.sum(loaded_mj & ~loaded))
-                loaded_mj = loaded
+                fine.append(f)
                 qfrc = tau.copy()
                 qfrc[dadr] -= jac.T @ f
                 data.qfrc_applied[:] = qfrc
                 mujoco.mj_step(model, data)
-            mean = np.mean(window, axis=0)
+        fine = np.array(fine)
+        loaded_mj = np.abs(forces[k0]) > 0
+        for offset_k, k in enumerate(range(k0, k0 + updates)):
+            at = offset_k * steps_per_update
+            # rbr's step from t_k carries the impulse of [t_k - dt/2, t_k + dt/2] (its
+            # leapfrog); the horizon's first update has only the instant.
+            mean = fine[at] if at == 0 else fine[at - half : at + half].mean(axis=0)
             err = np.abs(mean - forces[k]) / np.where(peak > 0, peak, 1.0)
             horizon_worst = max(horizon_worst, float(err.max()))
+            if offset_k > 0:
+                worst_later = max(worst_later, float(err.max()))
             on = np.abs(forces[k]) > 0
-            smallest_rbr = np.where(on, np.minimum(smallest_rbr, np.abs(forces[k])), smallest_rbr)
-            smallest_mj = np.where(np.abs(mean) > 0, np.minimum(smallest_mj, np.abs(mean)), smallest_mj)
-            if k > k0:
+            on_mj = np.abs(mean) > 0
+            if offset_k > 0:
                 losses_rbr += int(np.sum((np.abs(forces[k - 1]) > 0) & ~on))
+                losses_mj += int(np.sum(loaded_mj & ~on_mj))
+                smallest_rbr = np.where(on, np.minimum(smallest_rbr, np.abs(forces[k])), smallest_rbr)
+                smallest_mj = np.where(on_mj, np.minimum(smallest_mj, np.abs(mean)), smallest_mj)
+            loaded_mj = on_mj
         worst = max(worst, horizon_worst)
         if not args.json:
             print(f"horizon {h + 1} from t = {times[k0]:.4f} s: worst force error {100 * horizon_worst:.3f} % of the mesh's peak")
@@ -342,6 +375,7 @@ def main():
         "horizons": args.horizons,
         "horizon_s": updates * period,
         "worst_force_error": worst,
+        "worst_force_error_after_start": worst_later,
         "smallest_force_error": smallest_err,
         "contact_losses": {"mujoco": losses_mj, "rbr": losses_rbr},
         "offset_residual_m": offset_residual,
