@@ -429,17 +429,16 @@ fn an_excited_mesh_mode_decays_at_its_physical_damping() {
     let mode = &modes[n];
     let mass = rbr::sim::world::full_mass_matrix(&mech, &mech.posture);
     // Each mesh's force in the mode against its static one.
-    let deflection_of = |dp: &DVector<f64>| {
-        let world = World::new(&mech, &mech.posture, Vector3::zeros(), dt, 1);
-        let p0 = world.positions();
+    let p0 = rbr::sim::world::design_positions(&mech);
+    let forces_at = |dp: &DVector<f64>| -> Vec<f64> {
         drive
             .loads(&(&p0 + dp), &DVector::zeros(p0.len()))
             .iter()
             .map(|l| l.force)
-            .collect::<Vec<f64>>()
+            .collect()
     };
-    let static_forces = deflection_of(&equilibrium);
-    let unit = deflection_of(&(&equilibrium + &mode.shape));
+    let static_forces = forces_at(&equilibrium);
+    let unit = forces_at(&(&equilibrium + &mode.shape));
     let scale = static_forces
         .iter()
         .zip(&unit)
