@@ -189,7 +189,6 @@ fn whole_run(name: &str, kind: Run) {
 }
 
 #[test]
-#[ignore = "RMS joint error 5.41 % off at 100 us (bound 2 %), converging at first order; docs/physics.md#whole-runs-testsaccuracyrs"]
 fn paper_reversal() {
     whole_run("chen-yao-3dof", Run::Reversal);
 }
@@ -220,19 +219,18 @@ fn ur5e_3dof_failure() {
 }
 
 #[test]
-#[ignore = "RMS joint error 2.97 % off (bound 2 %); docs/physics.md#whole-runs-testsaccuracyrs"]
 fn double_pendulum_reversal() {
     whole_run("double-pendulum", Run::Reversal);
 }
 
 #[test]
-#[ignore = "joint errors 31 % / 20 % off (bound 2 % + spread); docs/physics.md#whole-runs-testsaccuracyrs"]
+#[ignore = "largest joint error 7.91 % off (bound 2 % + spread 0.08 %), first order in dt; docs/physics.md#whole-runs-testsaccuracyrs"]
 fn double_pendulum_conventional() {
     whole_run("double-pendulum", Run::Conventional);
 }
 
 #[test]
-#[ignore = "joint errors 14 % / 9 % off (bound 2 % + spread); docs/physics.md#whole-runs-testsaccuracyrs"]
+#[ignore = "joint errors 7.31 % / 3.32 % off (bound 2 % + spread 4.46 % / 0.13 %), first order in dt; docs/physics.md#whole-runs-testsaccuracyrs"]
 fn double_pendulum_failure() {
     whole_run("double-pendulum", Run::FailureMotor1);
 }

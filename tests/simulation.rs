@@ -301,6 +301,110 @@ fn drive_modes_have_n_free_motions_and_bound_the_time_step() {
     }
 }
 
+/// The mechanism at its design posture with every motor holding the null-space preload
+/// `xi` (N m) and the meshes at their static deflection under it, the arm moving at joint
+/// rates `qd` (rad/s) and every free gear at the rate rigid meshes give it; no gravity.
+fn preloaded_moving(
+    mech: &rbr::train::mechanism::Mechanism,
+    dt: f64,
+    qd: &DVector<f64>,
+) -> (World, rbr::sim::drive_train::DriveTrain, Vec<f64>) {
+    let n = mech.arm.dof();
+    let xi = common::preload_torques(mech);
+    let start = rbr::sim::drive_train::preload_displacement(
+        mech,
+        &rbr::sim::drive_train::static_mesh_forces(mech, &xi),
+    );
+    let mut world = World::new(mech, &mech.posture, Vector3::zeros(), dt, 1);
+    world.displace(&start);
+    world.factor_mass();
+    let drive =
+        rbr::sim::drive_train::DriveTrain::new(mech, &rbr::sim::world::design_positions(mech))
+            .unwrap();
+    let rates = rbr::train::gear_rates(&mech.arm, &mech.posture, &mech.train).unwrap();
+    let free: Vec<usize> = (0..mech.train.gears.len())
+        .filter(|&g| !mech.train.gears[g].fixed)
+        .collect();
+    let mut v0 = DVector::zeros(n + free.len());
+    v0.rows_mut(0, n).copy_from(qd);
+    for (c, &g) in free.iter().enumerate() {
+        v0[n + c] = (rates.row(g) * qd)[0];
+    }
+    world.set_velocities(&v0);
+    (world, drive, xi)
+}
+
+#[test]
+fn the_rate_correction_removes_most_of_rapiers_first_order_error() {
+    // rapier takes velocity-dependent forces (joint damping; Coriolis, centrifugal and
+    // gyroscopic terms) at a step's end rates, which makes the joints' motion first-order
+    // accurate in dt; the rate correction moves them to the step's instant
+    // (`World::correct_rates`). No gravity, every mesh held loaded by the preload, from
+    // rest driven by joint torques `M_tot alpha (t/T)^2` (alpha_j = 60 (-1.5)^j rad/s^2,
+    // T = 0.2 s: no jump in the forces at the start), implicit meshes at the run step dt
+    // and dt/2: the joint angles at T, a trapezoidal mean over the last 25 ms (the mesh
+    // vibrations out; a plain mean of the samples would be half a step late, itself a
+    // first-order error). For a first-order step |q(dt) - q(dt/2)| is the dt/2 run's own
+    // error. On two arms: the double pendulum (the URDF's joint damping, 0.05 N m s/rad;
+    // planar) and the paper's (no damping; Coriolis and gyroscopic terms of rotors on
+    // turning links). Bound: at most a third of rapier's own — its whole `reversal` on the
+    // paper's train is 5.41 % off in RMS joint error (docs/physics.md), against a 2 %
+    // bound, so the correction must take away more than 1 - 2/5.41 of it.
+    for name in ["double-pendulum", "chen-yao-3dof"] {
+        let mech = mechanism(name);
+        let n = mech.arm.dof();
+        let dt = rbr::sim::Prepared::new(&mech, &rbr::sim::Conditions::default()).dt;
+        let q = mech.posture.as_slice();
+        let m_tot = rbr::train::total_inertia(&mech.arm, q, &mech.train).unwrap();
+        let a = rbr::train::structure_matrix(&mech.arm, q, &mech.train).unwrap();
+        let torque = m_tot * DVector::from_fn(n, |j, _| 60.0 * (-1.5f64).powi(j as i32));
+        let distributed = a.pseudo_inverse(1e-12).unwrap() * torque;
+        let duration = 0.2;
+        let end = |dt: f64, corrected: bool| {
+            let (mut world, drive, preload) = preloaded_moving(&mech, dt, &DVector::zeros(n));
+            world.set_rate_correction(corrected);
+            let mut stepper = rbr::sim::MeshStepper::new(MeshScheme::implicit());
+            let steps = (duration / dt).round() as usize;
+            let window = (0.025 / dt).round() as usize;
+            let mut mean = DVector::zeros(n);
+            for step in 0..steps {
+                let (p, v) = (world.positions(), world.velocities());
+                let s = (step as f64 * dt / duration).powi(2);
+                let xi: Vec<f64> = preload
+                    .iter()
+                    .zip(distributed.iter())
+                    .map(|(x, d)| x + s * d)
+                    .collect();
+                world.reset_torques();
+                rbr::sim::world::apply_motor_torques(&mut world, &mech.train, &xi);
+                let loads = stepper.loads(&drive, &world, &p, &v, dt).unwrap();
+                assert!(
+                    loads.iter().all(|l| l.force != 0.0),
+                    "{name}: the preload keeps every mesh in contact"
+                );
+                stepper.step(&drive, &mut world, &loads);
+                let after = step + 1;
+                if after + window >= steps {
+                    let ends = after + window == steps || after == steps;
+                    let weight = if ends { 0.5 } else { 1.0 };
+                    mean += world.positions().rows(0, n) * (weight / window as f64);
+                }
+            }
+            mean
+        };
+        let error = |corrected: bool| (end(dt, corrected) - end(dt / 2.0, corrected)).norm();
+        let (with, without) = (error(true), error(false));
+        eprintln!(
+            "{name}: |q(dt) - q(dt/2)| corrected {with:.3e} rad, rapier's own step {without:.3e} rad ({:.3} of it)",
+            with / without
+        );
+        assert!(
+            with <= without / 3.0,
+            "{name}: the correction takes away at least two thirds of rapier's first-order error"
+        );
+    }
+}
+
 #[test]
 fn implicit_meshes_conserve_energy_at_the_run_time_step() {
     // The paper's train at the time step runs use (implicit meshes, 50 us; its stiffest
@@ -326,29 +430,10 @@ fn implicit_meshes_conserve_energy_at_the_run_time_step() {
     );
     let dt = p.dt;
     assert!(dt >= 5e-5, "the run time step, {dt} s");
-    let xi = common::preload_torques(&mech);
-    let start = rbr::sim::drive_train::preload_displacement(
-        &mech,
-        &rbr::sim::drive_train::static_mesh_forces(&mech, &xi),
-    );
-    let mut world = World::new(&mech, &mech.posture, Vector3::zeros(), dt, 1);
-    world.displace(&start);
-    world.factor_mass();
-    let drive =
-        rbr::sim::drive_train::DriveTrain::new(&mech, &rbr::sim::world::design_positions(&mech))
-            .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let qd = DVector::from_iterator(n, (0..n).map(|_| rng.random_range(-0.5..0.5)));
-    let rates = rbr::train::gear_rates(&mech.arm, &mech.posture, &mech.train).unwrap();
-    let free: Vec<usize> = (0..mech.train.gears.len())
-        .filter(|&g| !mech.train.gears[g].fixed)
-        .collect();
-    let mut v0 = DVector::zeros(n + free.len());
-    v0.rows_mut(0, n).copy_from(&qd);
-    for (c, &g) in free.iter().enumerate() {
-        v0[n + c] = (rates.row(g) * &qd)[0];
-    }
-    world.set_velocities(&v0);
+    let (mut world, drive, xi) = preloaded_moving(&mech, dt, &qd);
+    let v0 = world.velocities();
     let rotor: Vec<usize> = mech
         .train
         .motors

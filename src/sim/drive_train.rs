@@ -593,7 +593,8 @@ impl DriveTrain {
     /// `diag(W^-1) + dt [[D, -D], [-D, D]]`, `D = G M^-1 G^T` ([`crate::sim::contact`]).
     /// `basis` (two flags per mesh: + flank, - flank) starts the pivoting and keeps the
     /// solution's loaded flanks for the next step. A load's `delta` is the state at the
-    /// step's start; its flank is the one that carries the step's force.
+    /// step's start; its flank is the one that carries the step's force. Also returned: the
+    /// velocities at the step's end that the solution gives, `v'` (rad/s).
     #[allow(clippy::too_many_arguments)]
     pub fn implicit_loads(
         &self,
@@ -604,7 +605,7 @@ impl DriveTrain {
         dt: f64,
         eps: &[f64],
         basis: &mut Vec<bool>,
-    ) -> Result<Vec<MeshLoad>, crate::sim::contact::ContactFailure> {
+    ) -> Result<(Vec<MeshLoad>, DVector<f64>), crate::sim::contact::ContactFailure> {
         let count = self.meshes.len();
         let size = p.len();
         // Y = M^-1 G^T, D = G Y (m^2/(kg m^2) = 1/kg on the lines of action).
@@ -632,11 +633,14 @@ impl DriveTrain {
         }
         let (force, _) =
             crate::sim::contact::MeshProblem::new(&d, dt, &gain, &elastic, &free).solve(basis)?;
-        Ok(self
+        // v' = v_free - dt Y f.
+        let v_end = v_free - &y * DVector::from_column_slice(&force) * dt;
+        let loads = self
             .meshes
             .iter()
             .enumerate()
             .map(|(i, m)| m.element.load_with_force(delta[i], force[i]))
-            .collect())
+            .collect();
+        Ok((loads, v_end))
     }
 }

@@ -58,6 +58,8 @@ pub struct MeshStepper {
     /// Each mesh's consecutive loaded steps on its present flank (saturating; a mesh loaded
     /// at the start counts as in a lasting contact).
     age: Vec<u32>,
+    /// The implicit step's end-of-step velocities from its contact problem (rad/s).
+    predicted: Option<DVector<f64>>,
     /// The flank each mesh was loaded on in the last step.
     flank: Vec<Flank>,
 }
@@ -72,6 +74,7 @@ impl MeshStepper {
             weights: Vec::new(),
             age: Vec::new(),
             flank: Vec::new(),
+            predicted: None,
         }
     }
 
@@ -117,12 +120,24 @@ impl MeshStepper {
                 }
             })
             .collect();
-        drive.implicit_loads(world, p, v, &v_free, dt, &eps, &mut self.basis)
+        let (loads, v_end) =
+            drive.implicit_loads(world, p, v, &v_free, dt, &eps, &mut self.basis)?;
+        self.predicted = Some(v_end);
+        Ok(loads)
     }
 
-    /// Apply the mesh loads and take the step.
+    /// Apply the mesh loads and the rate correction ([`World::correct_rates`]) and take
+    /// the step. The correction takes the rates half a step on: the implicit step's from
+    /// its contact problem's end-of-step velocities, `(v' - v)/2` (an impact within the
+    /// step included); the explicit step's from the last step's acceleration, `a dt/2` (its
+    /// step resolves every mesh mode).
     pub fn step(&mut self, drive: &DriveTrain, world: &mut World, loads: &[MeshLoad]) {
         super::progress::step_taken();
+        let half = match self.predicted.take() {
+            Some(v_end) => (v_end - world.velocities()) / 2.0,
+            None => world.accelerations() * (world.dt() / 2.0),
+        };
+        world.correct_rates(&half);
         drive.apply(world, loads);
         if !self.age.is_empty() {
             if self.flank.is_empty() {

@@ -27,6 +27,46 @@ pub struct World {
     /// Per multibody: its index and, per rapier DoF in order, the generalized coordinate
     /// it is (every DoF of these multibodies is one of ours).
     blocks: Vec<(MultibodyIndex, Vec<usize>)>,
+    /// Per generalized coordinate: the body it turns, the body it turns against and its
+    /// axis in the first body's frame.
+    axes: Vec<(RigidBodyHandle, RigidBodyHandle, Vector3<f64>)>,
+    /// What [`World::correct_rates`] needs.
+    rates: RateCorrection,
+}
+
+/// The rigid-mesh model's Coriolis and centrifugal torques for [`World::correct_rates`].
+struct RateCorrection {
+    arm: crate::arm::PrimaryArm,
+    train: GearTrain,
+    /// `dM_tot/dq_k` (kg m^2/rad) and the joint angles (rad) they were taken at.
+    derivatives: Vec<nalgebra::DMatrix<f64>>,
+    at: DVector<f64>,
+    /// Whether the correction is applied.
+    enabled: bool,
+}
+
+impl RateCorrection {
+    /// The derivatives are taken again once a joint has turned this far (rad) from where
+    /// they were taken: they change by about that fraction of themselves, so the correction
+    /// (itself of order dt) is off by about a hundredth of itself — a hundredth of an error
+    /// the correction removes; retaken every step they would cost more than the step's
+    /// contact problem.
+    const RETAKE: f64 = 1e-2;
+
+    /// The torques' change `c(q, v + w) - c(q, v)` (N m) at joint angles q (rad), joint
+    /// rates v and their change w (rad/s).
+    fn change(&mut self, q: &DVector<f64>, v: &DVector<f64>, w: &DVector<f64>) -> DVector<f64> {
+        if self.derivatives.is_empty() || (q - &self.at).amax() > Self::RETAKE {
+            let qs = q.as_slice();
+            let m =
+                crate::train::total_inertia(&self.arm, qs, &self.train).expect("a laid-out train");
+            self.derivatives = crate::train::inertia_derivatives(&self.arm, qs, &self.train, &m)
+                .expect("a laid-out train");
+            self.at = q.clone();
+        }
+        crate::train::velocity_torques_from(&self.derivatives, &(v + w))
+            - crate::train::velocity_torques_from(&self.derivatives, v)
+    }
 }
 
 fn vec3(v: &Vector3<f64>) -> Vector {
@@ -171,20 +211,50 @@ impl World {
             .iter()
             .map(|&h| id(h, &physics.multibody_joints))
             .collect();
-        let free_gears = mech
+        let free_gears: Vec<RigidBodyHandle> = mech
             .train
             .gears
             .iter()
             .zip(&gears)
             .filter(|(g, _)| !g.fixed)
-            .map(|(_, &h)| id(h, &physics.multibody_joints));
-        let coords = link_ids[1..].iter().copied().chain(free_gears).collect();
+            .map(|(_, &h)| h)
+            .collect();
+        let coords = link_ids[1..]
+            .iter()
+            .copied()
+            .chain(free_gears.iter().map(|&h| id(h, &physics.multibody_joints)))
+            .collect();
+        let joint_axes = mech
+            .arm
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(j, joint)| (links[j + 1], links[j], joint.unit_axis().into_inner()));
+        let gear_axes = free_gears.iter().map(|&h| {
+            let parent = physics.multibody_joints.rigid_body_link(h).expect("linked");
+            let mb = physics
+                .multibody_joints
+                .get_multibody(parent.multibody)
+                .expect("multibody");
+            let link = mb.link(parent.id).expect("link");
+            let parent = mb.link(link.parent_id().expect("a parent")).expect("link");
+            (h, parent.rigid_body_handle(), Vector3::z())
+        });
+        let axes = joint_axes.chain(gear_axes).collect();
         let mut world = World {
             physics,
             links,
             gears,
             coords,
             blocks: Vec::new(),
+            axes,
+            rates: RateCorrection {
+                arm: mech.arm.clone(),
+                train: mech.train.clone(),
+                derivatives: Vec::new(),
+                at: DVector::zeros(0),
+                enabled: true,
+            },
         };
         // Start at posture q: rapier's joint coordinates start at zero (the URDF's zero).
         let mut dp = DVector::zeros(world.coords.len());
@@ -349,6 +419,67 @@ impl World {
         let r = self.physics.bodies[body].rotation();
         let v = *r * vec3(local);
         Vector3::new(v.x, v.y, v.z)
+    }
+
+    /// Add a generalized force (N m) to coordinate k for the next step: a torque about its
+    /// axis on the body it turns, the reaction on the body it turns against.
+    pub fn add_generalized_torque(&mut self, k: usize, torque: f64) {
+        let (body, against, axis) = self.axes[k];
+        let u = self.body_axis(body, &axis) * torque;
+        self.add_torque(body, &u);
+        self.add_torque(against, &(-u));
+    }
+
+    /// Switch the rate correction ([`Self::correct_rates`]) on or off (off: rapier's own
+    /// step, first-order accurate in the motion; for comparison).
+    pub fn set_rate_correction(&mut self, on: bool) {
+        self.rates.enabled = on;
+    }
+
+    /// The time step, s.
+    pub fn dt(&self) -> f64 {
+        self.physics.integration_parameters.dt
+    }
+
+    /// Correct the step about to be taken for where rapier takes its velocity-dependent
+    /// forces, `half` being the generalized rates' change over the step's first half
+    /// (rad/s).
+    ///
+    /// rapier's positions are a leapfrog (`p' = p + dt v'`: the rates lag the positions by
+    /// half a step), whose kick at the step's instant needs the forces at the rates of that
+    /// instant, `v + half`. rapier takes its velocity-dependent forces linearly implicitly
+    /// instead, at the step's end rates `v + 2 half` to first order: joint damping (`dt D`
+    /// in its mass matrix) and the Coriolis, centrifugal and gyroscopic terms (`dt dF/dv`).
+    /// The correction adds the difference as generalized forces: `D half` on every damped
+    /// coordinate, and on the joints `c(q, v + half) - c(q, v)`, c the Coriolis and
+    /// centrifugal torques of the rigid-mesh model (the gears turning with the joints: the
+    /// meshes' deflection rates are left out). Joint springs (the holding probes') stay
+    /// implicit. Without it the joints' motion is first-order accurate in dt
+    /// (docs/physics.md#rates-at-the-steps-instant).
+    pub fn correct_rates(&mut self, half: &DVector<f64>) {
+        if !self.rates.enabled {
+            return;
+        }
+        let n = self.rates.arm.dof();
+        let (p, v) = (self.positions(), self.velocities());
+        let mut f = DVector::zeros(v.len());
+        for (mb, coords) in self.block_multibodies() {
+            for (r, &k) in coords.iter().enumerate() {
+                f[k] = mb.damping()[r] * half[k];
+            }
+        }
+        let joints = self.rates.change(
+            &p.rows(0, n).into_owned(),
+            &v.rows(0, n).into_owned(),
+            &half.rows(0, n).into_owned(),
+        );
+        let mut on_joints = f.rows_mut(0, n);
+        on_joints += &joints;
+        for (k, &t) in f.iter().enumerate() {
+            if t != 0.0 {
+                self.add_generalized_torque(k, t);
+            }
+        }
     }
 
     /// Advance one step.

@@ -74,9 +74,7 @@ pub fn velocity_torques(
     velocity_torques_at(primary, q, qd, train, &total_inertia(primary, q, train)?)
 }
 
-/// [`velocity_torques`] given `m = M_tot(q)`: `c = sum_k qd_k (dM/dq_k) qd - 1/2 [qd^T
-/// (dM/dq_i) qd]_i`, the partial derivatives `dM/dq_k` forward differences (step 1e-6 rad,
-/// n more evaluations of M_tot).
+/// [`velocity_torques`] given `m = M_tot(q)`, from [`inertia_derivatives`].
 pub fn velocity_torques_at(
     primary: &PrimaryArm,
     q: &[f64],
@@ -84,21 +82,45 @@ pub fn velocity_torques_at(
     train: &GearTrain,
     m: &DMatrix<f64>,
 ) -> Result<DVector<f64>, LayoutError> {
-    const H: f64 = 1e-6;
-    let n = primary.dof();
     let v = DVector::from_column_slice(qd);
-    let mut c = DVector::zeros(n);
     if v.norm() == 0.0 {
-        return Ok(c);
+        return Ok(DVector::zeros(primary.dof()));
     }
+    Ok(velocity_torques_from(
+        &inertia_derivatives(primary, q, train, m)?,
+        &v,
+    ))
+}
+
+/// The partial derivatives `dM_tot/dq_k` at posture q (kg m^2/rad, one matrix per joint),
+/// given `m = M_tot(q)`: forward differences, step 1e-6 rad (n more evaluations of M_tot).
+pub fn inertia_derivatives(
+    primary: &PrimaryArm,
+    q: &[f64],
+    train: &GearTrain,
+    m: &DMatrix<f64>,
+) -> Result<Vec<DMatrix<f64>>, LayoutError> {
+    const H: f64 = 1e-6;
     let mut p = q.to_vec();
-    for k in 0..n {
-        p[k] = q[k] + H;
-        let dm = (total_inertia(primary, &p, train)? - m) / H;
-        p[k] = q[k];
-        let dm_v = &dm * &v;
-        c += &dm_v * v[k];
-        c[k] -= 0.5 * v.dot(&dm_v);
+    (0..primary.dof())
+        .map(|k| {
+            p[k] = q[k] + H;
+            let dm = (total_inertia(primary, &p, train)? - m) / H;
+            p[k] = q[k];
+            Ok(dm)
+        })
+        .collect()
+}
+
+/// Coriolis and centrifugal torques (N m) at joint rates qd (rad/s) from the inertia's
+/// derivatives `dm` ([`inertia_derivatives`]): `c = sum_k qd_k (dM/dq_k) qd - 1/2
+/// [qd^T (dM/dq_i) qd]_i`.
+pub fn velocity_torques_from(dm: &[DMatrix<f64>], qd: &DVector<f64>) -> DVector<f64> {
+    let mut c = DVector::zeros(qd.len());
+    for (k, dm) in dm.iter().enumerate() {
+        let dm_v = dm * qd;
+        c += &dm_v * qd[k];
+        c[k] -= 0.5 * qd.dot(&dm_v);
     }
-    Ok(c)
+    c
 }

@@ -27,7 +27,8 @@ pub use graph::{
     structure_matrix,
 };
 pub use inertia::{
-    inertia_from_rates, secondary_inertia, total_inertia, velocity_torques, velocity_torques_at,
+    inertia_derivatives, inertia_from_rates, secondary_inertia, total_inertia, velocity_torques,
+    velocity_torques_at, velocity_torques_from,
 };
 pub use layout::layout;
 use nalgebra::{Matrix3, Vector3};
