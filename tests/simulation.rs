@@ -347,9 +347,9 @@ fn the_rate_correction_removes_most_of_rapiers_first_order_error() {
     // first-order error). For a first-order step |q(dt) - q(dt/2)| is the dt/2 run's own
     // error. On two arms: the double pendulum (the URDF's joint damping, 0.05 N m s/rad;
     // planar) and the paper's (no damping; Coriolis and gyroscopic terms of rotors on
-    // turning links). Bound: at most a third of rapier's own — its whole `reversal` on the
-    // paper's train is 5.41 % off in RMS joint error (docs/physics.md), against a 2 %
-    // bound, so the correction must take away more than 1 - 2/5.41 of it.
+    // turning links). Bound: at most a third of rapier's own — rapier's own step put the
+    // paper's whole `reversal` 5.41 % off in RMS joint error (docs/physics.md), against a
+    // 2 % bound, so the correction must take away more than 1 - 2/5.41 of it.
     for name in ["double-pendulum", "chen-yao-3dof"] {
         let mech = mechanism(name);
         let n = mech.arm.dof();

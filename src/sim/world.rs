@@ -27,9 +27,8 @@ pub struct World {
     /// Per multibody: its index and, per rapier DoF in order, the generalized coordinate
     /// it is (every DoF of these multibodies is one of ours).
     blocks: Vec<(MultibodyIndex, Vec<usize>)>,
-    /// Per generalized coordinate: the body it turns, the body it turns against and its
-    /// axis in the first body's frame.
-    axes: Vec<(RigidBodyHandle, RigidBodyHandle, Vector3<f64>)>,
+    /// Per primary joint: its child link, its parent link and its axis in the child's frame.
+    joint_axes: Vec<(RigidBodyHandle, RigidBodyHandle, Vector3<f64>)>,
     /// What [`World::correct_rates`] needs.
     rates: RateCorrection,
 }
@@ -211,43 +210,28 @@ impl World {
             .iter()
             .map(|&h| id(h, &physics.multibody_joints))
             .collect();
-        let free_gears: Vec<RigidBodyHandle> = mech
+        let free_gears = mech
             .train
             .gears
             .iter()
             .zip(&gears)
             .filter(|(g, _)| !g.fixed)
-            .map(|(_, &h)| h)
-            .collect();
-        let coords = link_ids[1..]
-            .iter()
-            .copied()
-            .chain(free_gears.iter().map(|&h| id(h, &physics.multibody_joints)))
-            .collect();
+            .map(|(_, &h)| id(h, &physics.multibody_joints));
+        let coords = link_ids[1..].iter().copied().chain(free_gears).collect();
         let joint_axes = mech
             .arm
             .joints
             .iter()
             .enumerate()
-            .map(|(j, joint)| (links[j + 1], links[j], joint.unit_axis().into_inner()));
-        let gear_axes = free_gears.iter().map(|&h| {
-            let parent = physics.multibody_joints.rigid_body_link(h).expect("linked");
-            let mb = physics
-                .multibody_joints
-                .get_multibody(parent.multibody)
-                .expect("multibody");
-            let link = mb.link(parent.id).expect("link");
-            let parent = mb.link(link.parent_id().expect("a parent")).expect("link");
-            (h, parent.rigid_body_handle(), Vector3::z())
-        });
-        let axes = joint_axes.chain(gear_axes).collect();
+            .map(|(j, joint)| (links[j + 1], links[j], joint.unit_axis().into_inner()))
+            .collect();
         let mut world = World {
             physics,
             links,
             gears,
             coords,
             blocks: Vec::new(),
-            axes,
+            joint_axes,
             rates: RateCorrection {
                 arm: mech.arm.clone(),
                 train: mech.train.clone(),
@@ -421,10 +405,11 @@ impl World {
         Vector3::new(v.x, v.y, v.z)
     }
 
-    /// Add a generalized force (N m) to coordinate k for the next step: a torque about its
-    /// axis on the body it turns, the reaction on the body it turns against.
-    pub fn add_generalized_torque(&mut self, k: usize, torque: f64) {
-        let (body, against, axis) = self.axes[k];
+    /// Add a torque (N m) about primary joint j for the next step: on its child link about
+    /// the joint's axis, the reaction on its parent link (a generalized force on that joint
+    /// alone).
+    pub fn add_joint_torque(&mut self, j: usize, torque: f64) {
+        let (body, against, axis) = self.joint_axes[j];
         let u = self.body_axis(body, &axis) * torque;
         self.add_torque(body, &u);
         self.add_torque(against, &(-u));
@@ -441,43 +426,37 @@ impl World {
         self.physics.integration_parameters.dt
     }
 
-    /// Correct the step about to be taken for where rapier takes its velocity-dependent
-    /// forces, `half` being the generalized rates' change over the step's first half
-    /// (rad/s).
+    /// Add the generalized forces (N m) that move rapier's velocity-dependent forces to
+    /// the instant of the step about to be taken, `dv_half` being the generalized rates'
+    /// change over the step's first half (rad/s).
     ///
     /// rapier's positions are a leapfrog (`p' = p + dt v'`: the rates lag the positions by
     /// half a step), whose kick at the step's instant needs the forces at the rates of that
-    /// instant, `v + half`. rapier takes its velocity-dependent forces linearly implicitly
-    /// instead, at the step's end rates `v + 2 half` to first order: joint damping (`dt D`
-    /// in its mass matrix) and the Coriolis, centrifugal and gyroscopic terms (`dt dF/dv`).
-    /// The correction adds the difference as generalized forces: `D half` on every damped
-    /// coordinate, and on the joints `c(q, v + half) - c(q, v)`, c the Coriolis and
+    /// instant, `v + dv_half`. rapier takes its velocity-dependent forces linearly
+    /// implicitly instead, at the step's end rates `v + 2 dv_half` to first order: joint
+    /// damping (`dt D` in its mass matrix) and the Coriolis, centrifugal and gyroscopic
+    /// terms (`dt dF/dv`). The correction adds the difference on the joints: `D dv_half`
+    /// for the URDF's joint dampers, and `c(q, v + dv_half) - c(q, v)`, c the Coriolis and
     /// centrifugal torques of the rigid-mesh model (the gears turning with the joints: the
-    /// meshes' deflection rates are left out). Joint springs (the holding probes') stay
-    /// implicit. Without it the joints' motion is first-order accurate in dt
-    /// (docs/physics.md#rates-at-the-steps-instant).
-    pub fn correct_rates(&mut self, half: &DVector<f64>) {
+    /// meshes' deflection rates are left out). The holding probes' springs and dampers stay
+    /// implicit. Without it the joints' motion is first-order accurate in dt; what it
+    /// leaves: docs/physics.md#rates-at-the-steps-instant.
+    pub fn correct_rates(&mut self, dv_half: &DVector<f64>) {
         if !self.rates.enabled {
             return;
         }
         let n = self.rates.arm.dof();
         let (p, v) = (self.positions(), self.velocities());
-        let mut f = DVector::zeros(v.len());
-        for (mb, coords) in self.block_multibodies() {
-            for (r, &k) in coords.iter().enumerate() {
-                f[k] = mb.damping()[r] * half[k];
-            }
-        }
         let joints = self.rates.change(
             &p.rows(0, n).into_owned(),
             &v.rows(0, n).into_owned(),
-            &half.rows(0, n).into_owned(),
+            &dv_half.rows(0, n).into_owned(),
         );
-        let mut on_joints = f.rows_mut(0, n);
-        on_joints += &joints;
-        for (k, &t) in f.iter().enumerate() {
+        let damping: Vec<f64> = self.rates.arm.joints.iter().map(|j| j.damping).collect();
+        for (k, d) in damping.into_iter().enumerate() {
+            let t = joints[k] + d * dv_half[k];
             if t != 0.0 {
-                self.add_generalized_torque(k, t);
+                self.add_joint_torque(k, t);
             }
         }
     }
