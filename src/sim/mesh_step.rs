@@ -133,11 +133,12 @@ impl MeshStepper {
     /// step resolves every mesh mode).
     pub fn step(&mut self, drive: &DriveTrain, world: &mut World, loads: &[MeshLoad]) {
         super::progress::step_taken();
+        let (p, v) = (world.positions(), world.velocities());
         let dv_half = match self.predicted.take() {
-            Some(v_end) => (v_end - world.velocities()) / 2.0,
+            Some(v_end) => (v_end - &v) / 2.0,
             None => world.accelerations() * (world.dt() / 2.0),
         };
-        world.correct_rates(&dv_half);
+        world.correct_rates(&p, &v, &dv_half);
         drive.apply(world, loads);
         if !self.age.is_empty() {
             if self.flank.is_empty() {

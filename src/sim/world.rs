@@ -47,9 +47,8 @@ struct RateCorrection {
 impl RateCorrection {
     /// The derivatives are taken again once a joint has turned this far (rad) from where
     /// they were taken: they change by about that fraction of themselves, so the correction
-    /// (itself of order dt) is off by about a hundredth of itself — a hundredth of an error
-    /// the correction removes; retaken every step they would cost more than the step's
-    /// contact problem.
+    /// (itself of order dt) is off by about a hundredth of itself. A choice: retaking them
+    /// less often costs less (n + 1 evaluations of M_tot each time).
     const RETAKE: f64 = 1e-2;
 
     /// The torques' change `c(q, v + w) - c(q, v)` (N m) at joint angles q (rad), joint
@@ -428,7 +427,8 @@ impl World {
 
     /// Add the generalized forces (N m) that move rapier's velocity-dependent forces to
     /// the instant of the step about to be taken, `dv_half` being the generalized rates'
-    /// change over the step's first half (rad/s).
+    /// change over the step's first half (rad/s), from positions `p` and velocities `v`
+    /// (the present state).
     ///
     /// rapier's positions are a leapfrog (`p' = p + dt v'`: the rates lag the positions by
     /// half a step), whose kick at the step's instant needs the forces at the rates of that
@@ -441,12 +441,11 @@ impl World {
     /// meshes' deflection rates are left out). The holding probes' springs and dampers stay
     /// implicit. Without it the joints' motion is first-order accurate in dt; what it
     /// leaves: docs/physics.md#rates-at-the-steps-instant.
-    pub fn correct_rates(&mut self, dv_half: &DVector<f64>) {
+    pub fn correct_rates(&mut self, p: &DVector<f64>, v: &DVector<f64>, dv_half: &DVector<f64>) {
         if !self.rates.enabled {
             return;
         }
         let n = self.rates.arm.dof();
-        let (p, v) = (self.positions(), self.velocities());
         let joints = self.rates.change(
             &p.rows(0, n).into_owned(),
             &v.rows(0, n).into_owned(),
