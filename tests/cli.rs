@@ -459,6 +459,50 @@ fn negative_controls_make_the_verdicts_fail() {
 }
 
 #[test]
+fn the_preload_search_brackets_the_preload_reversal_needs() {
+    // `rbr verify` reports the smallest fraction of the designed preload at which reversal
+    // stayed backlash-free and the largest below it at which it did not, within the
+    // search's resolution 2^(1/9). On two arms whose threshold lies inside the search, the
+    // emitted mechanism with its preload scaled (`--inject preload:X`) loses contact in
+    // reversal a tenth below the bracket and holds a tenth above it.
+    let planar = concat!(env!("CARGO_MANIFEST_DIR"), "/models/planar-2dof.toml");
+    for model in [DOUBLE_PENDULUM, planar] {
+        let o = rbr(&["verify", model, "--json", "--no-log"]);
+        let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        let t = &json["preload_threshold"];
+        let holds = t["holds_at"].as_f64().expect("searched");
+        let fails = t["fails_at"].as_f64().expect("a preload that fails");
+        assert!(0.0 < fails && fails < holds && holds < 1.0, "{model}: {t}");
+        assert!(holds / fails <= 2f64.powf(1.0 / 9.0) * (1.0 + 1e-9), "{t}");
+        assert_eq!(t["monotone"], true, "{t}");
+        let dir = common::tempdir().unwrap();
+        let out = dir.path().join("design");
+        assert!(
+            rbr(&["design", model, "-o", out.to_str().unwrap()])
+                .status
+                .success()
+        );
+        let reversal = |x: f64| {
+            let o = rbr(&[
+                "simulate",
+                out.to_str().unwrap(),
+                "--scenario",
+                "reversal",
+                "--inject",
+                &format!("preload:{x}"),
+                "--json",
+                "--no-log",
+            ]);
+            let list = verdicts(&o);
+            exits_by_the_verdicts(&o, &list);
+            verdict(&list, "backlash-free")["state"].clone()
+        };
+        assert_eq!(reversal(0.9 * fails), "fails", "{model} below {fails}");
+        assert_eq!(reversal(1.1 * holds), "holds", "{model} above {holds}");
+    }
+}
+
+#[test]
 fn a_failing_error_ratio_says_how_much_of_the_baseline_error_is_backlash() {
     // The double pendulum's error ratio fails: the conventional drive is rerun without
     // backlash, and that run is the same as the conventional run of `--inject backlash:0`
@@ -506,6 +550,8 @@ fn bad_faults_are_refused_with_exit_2() {
         ("motor-direction:9", "motors 1 to 4"),
         ("motor-direction:x", "not a motor number"),
         ("backlash:-1", "at least 0"),
+        ("preload:x", "not a number"),
+        ("preload:-0.5", "at least 0"),
         ("sideways", "unknown fault"),
     ] {
         let o = rbr(&["verify", PAPER_URDF_MODEL, "--inject", fault, "--no-log"]);

@@ -5,7 +5,7 @@ use crate::sim::Faults;
 
 /// The faults `--inject` accepts, for help and errors.
 pub const FORMS: &str =
-    "motor-direction:K (motor K pushes the other way), no-preload, backlash:X (every backlash xX)";
+    "motor-direction:K (motor K pushes the other way), no-preload, preload:X (every motor's preload xX), backlash:X (every backlash xX)";
 
 /// The faults of every `--inject` argument for a drive of `motors` motors.
 pub fn faults(specs: &[String], motors: usize) -> Result<Faults, InputError> {
@@ -28,14 +28,18 @@ pub fn faults(specs: &[String], motors: usize) -> Result<Faults, InputError> {
                 f.reversed_line = Some(k);
             }
             "no-preload" if value.is_empty() => f.no_preload = true,
-            "backlash" => {
+            "backlash" | "preload" => {
                 let x: f64 = value
                     .parse()
                     .map_err(|_| bad(format!("`{value}` is not a number")))?;
                 if !(x.is_finite() && x >= 0.0) {
                     return Err(bad("the scale must be finite and at least 0".into()));
                 }
-                f.backlash_scale = x;
+                if kind == "backlash" {
+                    f.backlash_scale = x;
+                } else {
+                    f.preload_scale = x;
+                }
             }
             _ => return Err(bad("unknown fault".into())),
         }

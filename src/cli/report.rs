@@ -572,6 +572,24 @@ fn conditions(v: &crate::verify::Verification) -> String {
             );
         }
     }
+    if let Some(pt) = &v.preload_threshold {
+        s += &format!(
+            "  preload needed: reversal stays backlash-free down to {:.4} of the designed preload{} ({} runs, {:.1} s wall: a ladder of halvings, then {} geometric trisections){}
+",
+            pt.holds_at,
+            pt.fails_at.map_or(" and without any".to_string(), |f| format!(
+                ", not at {f:.4}"
+            )),
+            pt.runs.len(),
+            pt.wall_s,
+            crate::verify::PRELOAD_ROUNDS,
+            if pt.monotone {
+                ""
+            } else {
+                "; not monotone: some larger preload lost contact (see preload_threshold.runs)"
+            }
+        );
+    }
     if let Some(st) = &v.structure {
         let h = &st.hold;
         s += &format!(
@@ -658,6 +676,9 @@ pub fn faults(f: &crate::sim::Faults) -> String {
     }
     if f.backlash_scale != 1.0 {
         parts.push(format!("every backlash x{}", f.backlash_scale));
+    }
+    if f.preload_scale != 1.0 {
+        parts.push(format!("every motor's preload x{}", f.preload_scale));
     }
     parts.join("; ")
 }

@@ -51,6 +51,10 @@ pub struct Faults {
     pub no_preload: bool,
     /// Every mesh's backlash scaled by this (1: as designed).
     pub backlash_scale: f64,
+    /// Every motor's preload (the least torque it is held at) scaled by this (1: as
+    /// designed). The preload is the controller's own setting, so here the controller does
+    /// distribute with the scaled preload: the drive as set up with less (or more) of it.
+    pub preload_scale: f64,
 }
 
 impl Default for Faults {
@@ -60,16 +64,21 @@ impl Default for Faults {
             reversed_line: None,
             no_preload: false,
             backlash_scale: 1.0,
+            preload_scale: 1.0,
         }
     }
 }
 
 impl Faults {
-    /// The mechanism as the plant has it under these faults (every backlash scaled).
+    /// The mechanism as the plant has it under these faults (every backlash and every
+    /// motor's preload scaled).
     fn plant_of(&self, mech: &Mechanism) -> Mechanism {
         let mut out = mech.clone();
         for m in &mut out.train.meshes {
             m.backlash *= self.backlash_scale;
+        }
+        for m in &mut out.train.motors {
+            m.preload *= self.preload_scale;
         }
         out
     }

@@ -19,6 +19,7 @@
 //!   `A xi_probe`.
 
 mod policy;
+mod preload;
 mod scenarios;
 mod verdicts;
 
@@ -28,6 +29,7 @@ use crate::sim::{self, Conditions, Divergence, Prepared, RunStats};
 use crate::train;
 use crate::train::mechanism::Mechanism;
 pub use policy::{Policy, Rule};
+pub use preload::{PreloadRun, PreloadThreshold, ROUNDS as PRELOAD_ROUNDS};
 pub use scenarios::{
     Probes, REVERSAL_TORQUE, ReversalPlan, Structure, Tracking, accel, reversal_plan, structure,
     tracking, tracking_on, tracking_steps,
@@ -109,6 +111,9 @@ pub struct Verification {
     pub alternatives: Option<Vec<Alternative>>,
     /// The reversal trajectory's conditions (amplitudes, frequencies, gravity torques).
     pub reversal: Option<ReversalPlan>,
+    /// The smallest preload at which `reversal` stays backlash-free (searched where
+    /// backlash-free holds; a condition of the design, not a verdict).
+    pub preload_threshold: Option<PreloadThreshold>,
     /// Faults injected into the plant (negative controls).
     pub faults: sim::Faults,
     /// The plant profile of the tracking runs.
@@ -237,6 +242,7 @@ pub fn verify(
     )?);
     v.verdicts = verdicts(&v, &p, policy);
     restoring_preload(&mut v, &p, progress)?;
+    preload_threshold(&mut v, &p, progress)?;
     explain_error_ratio(&mut v, &p, progress)?;
     v.wall_time = start.elapsed().as_secs_f64();
     Ok(v)
@@ -316,6 +322,28 @@ fn restoring_preload(
         }
     }
     v.verdicts[bf].detail += &note;
+    Ok(())
+}
+
+/// Where backlash-free holds: the smallest preload at which it still does.
+fn preload_threshold(
+    v: &mut Verification,
+    p: &Prepared,
+    progress: &dyn Fn(&str),
+) -> Result<(), Divergence> {
+    let Some(t) = &v.tracking else { return Ok(()) };
+    if !v
+        .position(&BACKLASH_FREE)
+        .is_some_and(|bf| v.verdicts[bf].holds())
+    {
+        return Ok(());
+    }
+    v.preload_threshold = Some(preload::threshold(
+        p,
+        &t.plan.trajectory,
+        t.plan.duration,
+        progress,
+    )?);
     Ok(())
 }
 
@@ -559,6 +587,7 @@ impl Verification {
             structure: None,
             alternatives: None,
             reversal: None,
+            preload_threshold: None,
             faults: p.conditions.faults.clone(),
             plant: p.conditions.plant.clone(),
             gear_match: None,

@@ -417,11 +417,7 @@ pub fn backlash_free(
     let (unloaded_text, unloaded_names) = meshes.summary(|i| usize::from(!loaded(i)));
     let (events_text, event_names) = meshes.backlash(r);
     let min_force = r.min_force.iter().copied().fold(f64::INFINITY, f64::min);
-    let (worst, margin) = (0..r.min_force.len())
-        .filter(|&i| preload.get(i).is_some_and(|p| p.abs() > 0.0))
-        .map(|i| (i, r.min_force[i] / preload[i].abs()))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap_or((0, f64::NAN));
+    let (worst, margin) = worst_margin(r, preload).unwrap_or((0, f64::NAN));
     let stopped = r.stopped.as_ref().map_or(String::new(), |why| {
         format!("the run stopped ({why}); counted up to then: ")
     });
@@ -453,6 +449,15 @@ pub fn backlash_free(
             r.torque_reversals
         ))
     }
+}
+
+/// The mesh with the least smallest force over its force under the preload alone
+/// (`preload`, N), and that ratio (1 = the preload's own level).
+fn worst_margin(r: &RunStats, preload: &[f64]) -> Option<(usize, f64)> {
+    (0..r.min_force.len())
+        .filter(|&i| preload.get(i).is_some_and(|p| p.abs() > 0.0))
+        .map(|i| (i, r.min_force[i] / preload[i].abs()))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 /// Mesh forces (N) under the preload alone at rest: the null vector of the train's

@@ -1,0 +1,180 @@
+//! How much preload the drive needs: the smallest fraction of the designed preload at which
+//! `reversal` stays backlash-free, found by trisection. A condition of the design (the
+//! set-up fixes the trajectory and the search fixes the resolution), not a verdict.
+
+use crate::sim::{self, Allocation, Divergence, Prepared, RunStats, Sinusoid, Tracker};
+use serde::Serialize;
+
+/// Rungs of the search's ladder: fractions 2^-k of the verified preload, k = LADDER .. 1
+/// (down to 1/1024: a drive that holds with a thousandth of its preload is shown to
+/// need none to speak of).
+const LADDER: i32 = 10;
+
+/// Geometric trisection rounds after the ladder: each tries two fractions at once (one per
+/// core on two cores) and keeps a third of the interval's logarithm, so two leave the
+/// threshold within a factor 2^(1/9) (8 %): finer than a designer sets a preload, in two
+/// run times.
+pub const ROUNDS: usize = 2;
+
+/// Parts of a run checked in turn for a contact loss or a force reversal: a run that loses
+/// its backlash stops at the end of the part it did so in.
+const PARTS: usize = 40;
+
+/// One `reversal` run of the search.
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
+pub struct PreloadRun {
+    /// Every motor's preload over its designed preload.
+    pub fraction: f64,
+    /// Whether the run stayed backlash-free: no contact loss, no force reversal, every
+    /// mesh loaded, not stopped.
+    pub holds: bool,
+    /// Contact losses plus force reversals counted.
+    pub events: usize,
+    /// Simulated time, s (a run that lost its backlash stops early).
+    pub simulated_s: f64,
+    /// Why the run stopped, if it diverged or its contact problem failed.
+    pub stopped: Option<String>,
+}
+
+/// The smallest preload at which `reversal` stays backlash-free.
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
+pub struct PreloadThreshold {
+    /// The smallest fraction of the designed preload tried at which `reversal` held.
+    pub holds_at: f64,
+    /// The largest fraction tried below it at which it did not (None: it held at 0 too).
+    pub fails_at: Option<f64>,
+    /// Whether no run failed at a fraction above `holds_at` (the search assumes more
+    /// preload never loses contact).
+    pub monotone: bool,
+    /// Every run, in the order tried.
+    pub runs: Vec<PreloadRun>,
+    /// Wall time of the search, s.
+    pub wall_s: f64,
+}
+
+/// Whether a run of `r` kept every mesh on its flank and loaded.
+fn backlash_free(r: &RunStats) -> bool {
+    let events: usize = r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
+    events == 0 && r.stopped.is_none() && r.min_force.iter().all(|f| f.is_finite() && *f > 0.0)
+}
+
+/// `reversal` with every motor's preload at `fraction` of its designed one (`p`'s preload
+/// is `scale` of it), stopped at the end of the first part in which a mesh lost contact or
+/// changed flank.
+fn run_at(
+    p: &Prepared,
+    scale: f64,
+    fraction: f64,
+    trajectory: &Sinusoid,
+    duration: f64,
+) -> Result<PreloadRun, Divergence> {
+    let mut mech = p.mech.clone();
+    for m in &mut mech.train.motors {
+        m.preload *= fraction / scale;
+    }
+    let prepared = Prepared { mech, ..p.clone() };
+    let mut tracker = Tracker::new(&prepared, trajectory.clone(), Allocation::Redundant);
+    let (mut stopped, mut lost) = (None, false);
+    for part in 1..=PARTS {
+        let until = duration * part as f64 / PARTS as f64;
+        sim::progress::extend((until - tracker.time()) / p.dt);
+        stopped = Divergence::recorded(tracker.run(until, &mut |_| {}))?;
+        let r = tracker.stats();
+        lost = r.contact_losses.iter().chain(&r.force_reversals).any(|&e| e > 0);
+        if stopped.is_some() || lost {
+            break;
+        }
+    }
+    let mut r = tracker.stats();
+    r.stopped = stopped.map(|d| d.to_string());
+    Ok(PreloadRun {
+        fraction,
+        holds: !lost && backlash_free(&r),
+        events: r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>(),
+        simulated_s: r.duration,
+        stopped: r.stopped,
+    })
+}
+
+/// The smallest preload fraction at which `reversal` (its `trajectory` over `duration` s)
+/// stays backlash-free, searched below the verified drive's (`p`, whose preload is its
+/// fault's `preload_scale` s of the designed one, and held). Two runs at a time, on every
+/// core:
+/// 1. up the ladder s 2^-10, s 2^-9, ... s/2 until a run holds (a run that loses its
+///    backlash stops early, so the ladder's failing rungs cost little);
+/// 2. [`ROUNDS`] trisections of the last rung's factor of 2, geometric (the threshold to
+///    a factor 2^(1/9), 8 %);
+/// 3. if even s 2^-10 held, a run without preload.
+///
+/// Assumes a run that holds at some preload holds at every larger one; `monotone` says
+/// whether the runs bore that out.
+pub fn threshold(
+    p: &Prepared,
+    trajectory: &Sinusoid,
+    duration: f64,
+    progress: &dyn Fn(&str),
+) -> Result<PreloadThreshold, Divergence> {
+    let wall = std::time::Instant::now();
+    let scale = p.conditions.faults.preload_scale;
+    let mut runs: Vec<PreloadRun> = Vec::new();
+    let pair = |runs: &mut Vec<PreloadRun>, points: [f64; 2], what: &str| -> Result<(), Divergence> {
+        progress(&format!(
+            "preload needed, {what}: reversal at {:.4} and {:.4} of the designed preload",
+            points[0], points[1]
+        ));
+        let jobs = points
+            .iter()
+            .map(|&x| move || run_at(p, scale, x, trajectory, duration))
+            .collect();
+        for run in crate::parallel(jobs) {
+            runs.push(run?);
+        }
+        Ok(())
+    };
+    let ladder: Vec<f64> = (1..=LADDER).rev().map(|k| scale * 0.5f64.powi(k)).collect();
+    for rungs in ladder.chunks(2) {
+        pair(&mut runs, [rungs[0], rungs[1]], "ladder")?;
+        if runs.iter().any(|r| r.holds) {
+            break;
+        }
+    }
+    // The lowest fraction that held (the verified one if none did) and the highest that
+    // failed below it.
+    let bounds = |runs: &[PreloadRun]| {
+        let hi = runs
+            .iter()
+            .filter(|r| r.holds)
+            .map(|r| r.fraction)
+            .fold(scale, f64::min);
+        let lo = runs
+            .iter()
+            .filter(|r| !r.holds && r.fraction < hi)
+            .map(|r| r.fraction)
+            .fold(f64::NAN, f64::max);
+        (hi, lo)
+    };
+    let (hi, lo) = bounds(&runs);
+    if lo.is_nan() {
+        progress("preload needed: reversal without preload");
+        runs.push(run_at(p, scale, 0.0, trajectory, duration)?);
+    } else {
+        let (mut hi, mut lo) = (hi, lo);
+        for round in 1..=ROUNDS {
+            let r = hi / lo;
+            pair(
+                &mut runs,
+                [lo * r.powf(1.0 / 3.0), lo * r.powf(2.0 / 3.0)],
+                &format!("refinement {round}/{ROUNDS}"),
+            )?;
+            (hi, lo) = bounds(&runs);
+        }
+    }
+    let (hi, lo) = bounds(&runs);
+    Ok(PreloadThreshold {
+        holds_at: hi,
+        fails_at: (!lo.is_nan()).then_some(lo),
+        monotone: !runs.iter().any(|r| !r.holds && r.fraction > hi),
+        runs,
+        wall_s: wall.elapsed().as_secs_f64(),
+    })
+}
