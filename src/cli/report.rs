@@ -574,7 +574,7 @@ fn conditions(v: &crate::verify::Verification) -> String {
     }
     if let Some(pt) = &v.preload_threshold {
         s += &format!(
-            "  preload needed: reversal stays backlash-free down to {:.4} of the designed preload{} ({} runs, {:.1} s wall: a ladder of halvings, then {} geometric trisections){}
+            "  preload needed: reversal stays backlash-free down to {:.4} of the designed preload{} (found in {} runs, {:.1} s wall; to a factor 2^(1/9) above 1/1024 of it){}
 ",
             pt.holds_at,
             pt.fails_at.map_or(" and without any".to_string(), |f| format!(
@@ -582,7 +582,6 @@ fn conditions(v: &crate::verify::Verification) -> String {
             )),
             pt.runs.len(),
             pt.wall_s,
-            crate::verify::PRELOAD_ROUNDS,
             if pt.monotone {
                 ""
             } else {

@@ -29,7 +29,7 @@ use crate::sim::{self, Conditions, Divergence, Prepared, RunStats};
 use crate::train;
 use crate::train::mechanism::Mechanism;
 pub use policy::{Policy, Rule};
-pub use preload::{PreloadRun, PreloadThreshold, ROUNDS as PRELOAD_ROUNDS};
+pub use preload::{PreloadRun, PreloadThreshold};
 pub use scenarios::{
     Probes, REVERSAL_TORQUE, ReversalPlan, Structure, Tracking, accel, reversal_plan, structure,
     tracking, tracking_on, tracking_steps,

@@ -14,7 +14,7 @@ const LADDER: i32 = 10;
 /// core on two cores) and keeps a third of the interval's logarithm, so two leave the
 /// threshold within a factor 2^(1/9) (8 %): finer than a designer sets a preload, in two
 /// run times.
-pub const ROUNDS: usize = 2;
+const ROUNDS: usize = 2;
 
 /// Parts of a run checked in turn for a contact loss or a force reversal: a run that loses
 /// its backlash stops at the end of the part it did so in.
