@@ -385,7 +385,7 @@ fn verify_runs_every_scenario_and_exits_by_the_verdicts() {
     for name in [
         "backlash-free",
         "baseline loses contact",
-        "baseline error / RBR error",
+        "backlash cost removed",
         "structure matrix",
         "acceleration",
     ] {
@@ -503,29 +503,35 @@ fn the_preload_search_brackets_the_preload_reversal_needs() {
 }
 
 #[test]
-fn a_failing_error_ratio_says_how_much_of_the_baseline_error_is_backlash() {
-    // The double pendulum's error ratio fails: the conventional drive is rerun without
-    // backlash, and that run is the same as the conventional run of `--inject backlash:0`
-    // (the plant changed another way: there by the fault, here mesh by mesh). Backlash adds
-    // to the conventional drive's error; the detail gives its share. Where backlash is
-    // already removed, nothing is rerun.
+fn the_backlash_cost_verdict_measures_the_share_of_backlash_the_rbr_drive_removes() {
+    // Its figure is (E_conv - E_rbr) / (E_conv - E_0) from the three runs' largest errors,
+    // the conventional drive rerun without backlash for E_0. On the double pendulum the RBR
+    // drive tracks worse than the conventional one: the share is negative and fails. The
+    // run without backlash is the conventional run of `--inject backlash:0` (the plant
+    // changed another way: there by the fault, here mesh by mesh); there backlash costs
+    // nothing, nothing is rerun, and the verdict is not applicable, which exits 3.
     let o = rbr(&["verify", DOUBLE_PENDULUM, "--json", "--no-log"]);
     let list = verdicts(&o);
-    let v = verdict(&list, "baseline error / RBR error");
-    assert_eq!(v["state"], "fails", "{v}");
+    let v = verdict(&list, "backlash cost removed");
     let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-    let with = json["tracking"]["conventional"]["max_error"]
-        .as_f64()
-        .unwrap();
-    let without = json["tracking"]["conventional_without_backlash"]["max_error"]
-        .as_f64()
-        .expect("rerun without backlash");
-    assert!(without < with, "{without} vs {with}");
-    let share = format!(
-        "backlash makes {:.0} % of its error",
-        100.0 * (1.0 - without / with)
+    let error = |run: &str| json["tracking"][run]["max_error"].as_f64().expect(run);
+    let (with, without, rbr_error) = (
+        error("conventional"),
+        error("conventional_without_backlash"),
+        error("reversal"),
     );
-    assert!(v["detail"].as_str().unwrap().contains(&share), "{v}");
+    assert!(without < 0.9 * with, "{without} vs {with}");
+    let share = (with - rbr_error) / (with - without);
+    assert!((v["figure"].as_f64().unwrap() - share).abs() < 1e-12, "{v}");
+    assert!(share < 0.0 && v["state"] == "fails", "{v}");
+    let detail = v["detail"].as_str().unwrap();
+    assert!(
+        detail.contains(&format!(
+            "backlash makes {:.0} % of it",
+            100.0 * (1.0 - without / with)
+        )) && detail.contains(&format!("E_rbr / E_0: {:.2} x", rbr_error / without)),
+        "{v}"
+    );
     let (o, list) = injected(DOUBLE_PENDULUM, "backlash:0");
     let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     let removed = json["tracking"]["conventional"]["max_error"]
@@ -536,11 +542,14 @@ fn a_failing_error_ratio_says_how_much_of_the_baseline_error_is_backlash() {
         "{removed} vs {without}"
     );
     assert!(json["tracking"]["conventional_without_backlash"].is_null());
+    let v = verdict(&list, "backlash cost removed");
+    assert_eq!(v["state"], "not_applicable", "{v}");
     assert!(
-        !verdict(&list, "baseline error / RBR error")["detail"]
+        v["reason"]
             .as_str()
             .unwrap()
-            .contains("without backlash")
+            .contains("backlash makes 0.0 %"),
+        "{v}"
     );
 }
 
@@ -768,8 +777,12 @@ fn a_bad_verify_policy_exits_2_naming_the_field_before_any_run() {
             &["verify.bound.backlash-free", "the claim itself", "report"],
         ),
         (
-            "[verify]\nbound = { error-ratio = \"-2 x\" }",
-            &["verify.bound.error-ratio", "positive"],
+            "[verify]\nbound = { backlash-cost = \"-2 %\" }",
+            &["verify.bound.backlash-cost", "positive"],
+        ),
+        (
+            "[verify]\nbound = { backlash-cost = \"2 x\" }",
+            &["verify.bound.backlash-cost", "a share in %", "\"80 %\""],
         ),
         (
             "[verify]\nbound = { speed = \"2 x\" }",
@@ -818,11 +831,12 @@ fn a_bad_verify_policy_exits_2_naming_the_field_before_any_run() {
 fn a_verify_policy_chooses_what_gates_and_the_bounds() {
     // Without backlash the baseline cannot lose contact: it fails and the run exits 1 under
     // the default policy (`negative_controls_make_the_verdicts_fail`). Reported, it is shown
-    // failing and no longer gates; the error ratio and fail-safe, which fail at their
-    // default bounds here (the error is no longer backlash), hold at bounds that any
-    // finite, positive figure meets in one direction: 1e-6 x and 1e6 x.
-    let loose = "[verify]\nreport = [\"baseline\"]\n\
-                 bound = { error-ratio = \"1e-6 ×\", fail-safe = \"1e6 x\", structure-matrix = \"2 %\" }";
+    // failing and no longer gates; with no backlash to remove the backlash cost is not
+    // applicable, which would exit 3, so it is reported too, its bound set; fail-safe,
+    // which fails at its default bound here (the error is no longer backlash), holds at a
+    // bound any finite figure meets: 1e6 x.
+    let loose = "[verify]\nreport = [\"baseline\", \"backlash-cost\"]\n\
+                 bound = { backlash-cost = \"50 %\", fail-safe = \"1e6 x\", structure-matrix = \"2 %\" }";
     let (_dir, path) = paper_urdf_model_with(loose);
     let path = path.to_str().unwrap();
     let o = rbr(&[
@@ -839,11 +853,11 @@ fn a_verify_policy_chooses_what_gates_and_the_bounds() {
     assert_eq!(baseline["state"], "fails", "{baseline}");
     assert_eq!(baseline["required"], false, "{baseline}");
     assert_eq!(baseline["id"], "baseline");
-    let ratio = verdict(&list, "baseline error / RBR error");
+    let cost = verdict(&list, "backlash cost removed");
     assert_eq!(
-        (ratio["bound"].as_f64(), &ratio["state"]),
-        (Some(1e-6), &"holds".into()),
-        "{ratio}"
+        (cost["bound"].as_f64(), &cost["state"], &cost["required"]),
+        (Some(0.5), &"not_applicable".into(), &false.into()),
+        "{cost}"
     );
     let safe = verdict(&list, "fail-safe");
     assert_eq!(
@@ -856,7 +870,11 @@ fn a_verify_policy_chooses_what_gates_and_the_bounds() {
         Some(0.02)
     );
     for x in &list {
-        assert_eq!(x["required"], x["id"] != "baseline", "{x}");
+        assert_eq!(
+            x["required"],
+            x["id"] != "baseline" && x["id"] != "backlash-cost",
+            "{x}"
+        );
     }
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     // The same policy gating the baseline: exit 1, and the text table says which gate.

@@ -4,9 +4,9 @@ mod common;
 
 use rbr::sim::RunStats;
 use rbr::verify::{
-    ACCELERATION, Alternative, CAPACITY, ERROR_RATIO, FAIL_SAFE, MeshNames, Probes,
-    REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Structure, acceleration_verdict, backlash_free,
-    capacity_verdict, error_ratio, fail_safe, structure_verdict,
+    ACCELERATION, Alternative, BACKLASH_COST, CAPACITY, FAIL_SAFE, MeshNames, Probes,
+    REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Structure, acceleration_verdict, backlash_cost,
+    backlash_free, capacity_verdict, fail_safe, structure_verdict,
 };
 
 fn run(contact_losses: usize, min_force: [f64; 3], reversals: usize) -> RunStats {
@@ -110,10 +110,50 @@ fn with_error(max_error: f64) -> RunStats {
 }
 
 #[test]
-fn error_ratio_fails_when_the_baseline_tracks_nearly_as_well() {
-    assert!(error_ratio(&with_error(6e-3), &with_error(1e-3), ERROR_RATIO.bound).holds());
-    let close = error_ratio(&with_error(3e-3), &with_error(1e-3), ERROR_RATIO.bound);
-    assert!(close.fails() && (close.figure - 3.0).abs() < 1e-12);
+fn backlash_cost_says_what_share_of_backlash_the_rbr_drive_removes() {
+    let bound = BACKLASH_COST.bound;
+    // Conventional 6 mrad, 2 mrad of it without backlash: backlash costs 4 mrad. An RBR
+    // drive at 2.5 mrad removes 3.5 of them (87.5 %) and holds; one at 3.5 mrad removes
+    // 2.5 (62.5 %) and fails, though its error is well under the conventional one's.
+    let (conv, clean) = (with_error(6e-3), with_error(2e-3));
+    let good = backlash_cost(&conv, &clean, &with_error(2.5e-3), bound);
+    assert!(
+        good.holds() && (good.figure - 0.875).abs() < 1e-12,
+        "{good:?}"
+    );
+    assert!(
+        good.detail.contains("backlash makes 67 % of it"),
+        "{}",
+        good.detail
+    );
+    assert!(
+        good.detail.contains("E_rbr / E_0: 1.25 x"),
+        "{}",
+        good.detail
+    );
+    let poor = backlash_cost(&conv, &clean, &with_error(3.5e-3), bound);
+    assert!(
+        poor.fails() && (poor.figure - 0.625).abs() < 1e-12,
+        "{poor:?}"
+    );
+    // An RBR drive worse than the conventional one removes a negative share.
+    let worse = backlash_cost(&conv, &clean, &with_error(9e-3), bound);
+    assert!(worse.fails() && worse.figure < 0.0, "{worse:?}");
+    // Backlash 5 % of the conventional error: too little to measure, not applicable
+    // whatever the RBR drive does; none at all (removing it raised the error) too.
+    for without in [5.7e-3, 6.5e-3] {
+        let small = backlash_cost(&conv, &with_error(without), &with_error(1e-3), bound);
+        assert_eq!(small.state, State::NotApplicable, "{small:?}");
+        assert!(
+            small.reason.contains("less than the 10 %"),
+            "{}",
+            small.reason
+        );
+    }
+    // A run that stopped fails it, applicable or not.
+    let mut stopped = with_error(2e-3);
+    stopped.stopped = Some("diverged".into());
+    assert!(backlash_cost(&conv, &stopped, &with_error(2.5e-3), bound).fails());
 }
 
 #[test]

@@ -4,8 +4,7 @@ use crate::error::InputError;
 use crate::sim::Faults;
 
 /// The faults `--inject` accepts, for help and errors.
-pub const FORMS: &str =
-    "motor-direction:K (motor K pushes the other way), no-preload, preload:X (every motor's preload xX), backlash:X (every backlash xX)";
+pub const FORMS: &str = "motor-direction:K (motor K pushes the other way), no-preload, preload:X (every motor's preload xX), backlash:X (every backlash xX)";
 
 /// The faults of every `--inject` argument for a drive of `motors` motors.
 pub fn faults(specs: &[String], motors: usize) -> Result<Faults, InputError> {

@@ -36,10 +36,10 @@ pub use scenarios::{
 };
 use serde::Serialize;
 pub use verdicts::{
-    ACCELERATION, BACKLASH_FREE, BASELINE_LOSES_CONTACT, CAPACITY, ERROR_RATIO, FAIL_SAFE, KINDS,
-    MeshNames, REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Verdict,
-    acceleration as acceleration_verdict, backlash_free, capacity as capacity_verdict, error_ratio,
-    fail_safe, structure_matrix as structure_verdict,
+    ACCELERATION, BACKLASH_COST, BACKLASH_FREE, BACKLASH_SHARE_MIN, BASELINE_LOSES_CONTACT,
+    CAPACITY, FAIL_SAFE, KINDS, MeshNames, REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Verdict,
+    acceleration as acceleration_verdict, backlash_cost, backlash_free,
+    capacity as capacity_verdict, fail_safe, structure_matrix as structure_verdict,
 };
 use verdicts::{Kind, verdicts};
 
@@ -243,26 +243,8 @@ pub fn verify(
     v.verdicts = verdicts(&v, &p, policy);
     restoring_preload(&mut v, &p, progress)?;
     preload_threshold(&mut v, &p, progress)?;
-    explain_error_ratio(&mut v, &p, progress)?;
     v.wall_time = start.elapsed().as_secs_f64();
     Ok(v)
-}
-
-/// What backlash makes of the conventional drive's largest error, from that error with
-/// and without backlash (rad). Removing it may also leave the error larger (the other
-/// errors no longer partly cancel it): then it makes none.
-fn backlash_share(with: f64, without: f64) -> String {
-    if without < with {
-        format!(
-            "so backlash makes {:.0} % of its error",
-            100.0 * (1.0 - without / with)
-        )
-    } else {
-        format!(
-            "{:.0} % more than with it: backlash makes none of its error",
-            100.0 * (without / with - 1.0)
-        )
-    }
 }
 
 /// Preload fractions (of each motor's limit) tried when backlash-free fails on a
@@ -344,65 +326,6 @@ fn preload_threshold(
         t.plan.duration,
         progress,
     )?);
-    Ok(())
-}
-
-/// Where the error ratio fails: rerun `conventional` with every backlash removed and say
-/// in its detail how much of the conventional drive's error is backlash and how the RBR
-/// drive's error compares with what is left (the RBR drive never opens its backlash, so
-/// its own error is the rest: the drive's compliance under its rotors' and gears' inertia).
-fn explain_error_ratio(
-    v: &mut Verification,
-    p: &Prepared,
-    progress: &dyn Fn(&str),
-) -> Result<(), Divergence> {
-    let Some(t) = &v.tracking else { return Ok(()) };
-    let Some(c) = &t.conventional else {
-        return Ok(());
-    };
-    let Some(er) = v.position(&ERROR_RATIO) else {
-        return Ok(());
-    };
-    // Only where the RBR drive kept every mesh on its flank (its error is then not
-    // backlash) and the plant has backlash to remove.
-    let kept_contact = v
-        .position(&BACKLASH_FREE)
-        .is_some_and(|bf| v.verdicts[bf].holds());
-    if !v.verdicts[er].fails()
-        || !kept_contact
-        || c.stopped.is_some()
-        || p.conditions.faults.backlash_scale == 0.0
-    {
-        return Ok(());
-    }
-    progress("conventional without backlash (why the error ratio fails)");
-    let mut mech = sim::conventional(&p.mech).0;
-    for m in &mut mech.train.meshes {
-        m.backlash = 0.0;
-    }
-    let run = sim::track(
-        &p.derived(mech),
-        t.plan.trajectory.clone(),
-        sim::Allocation::Conventional,
-        t.plan.duration,
-    )?;
-    let (with, without, rbr) = (c.max_error, run.max_error, t.reversal.max_error);
-    v.verdicts[er].detail += &format!(
-        "; the conventional drive without backlash: {without:.3e} rad, {}, and an RBR drive tracking as well as that would reach {:.2} x; this one's error is {:.2} x that: {}",
-        backlash_share(with, without),
-        with / without,
-        rbr / without,
-        if rbr > without && !p.conditions.plant.is_ideal() {
-            "its extra line, and the friction of every mesh and bearing its preload keeps loaded, add to the error both drives share"
-        } else if rbr > without {
-            "its extra line's rotor and gears, through the drive's compliance, add to the error both drives share"
-        } else {
-            "it removes the backlash's share, and the error both drives share (the drive's compliance under its rotors' and gears' inertia, which the rigid controller model leaves out) keeps the ratio short"
-        }
-    );
-    if let Some(t) = &mut v.tracking {
-        t.conventional_without_backlash = Some(run);
-    }
     Ok(())
 }
 
@@ -637,20 +560,5 @@ impl Verification {
             ))
             .filter_map(|(name, r)| r.stopped.as_ref().map(|why| format!("{name}: {why}")))
             .collect()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn backlash_makes_none_of_an_error_its_removal_does_not_lower() {
-        assert_eq!(
-            super::backlash_share(2.0e-3, 5.0e-4),
-            "so backlash makes 75 % of its error"
-        );
-        assert_eq!(
-            super::backlash_share(6.538e-1, 6.770e-1),
-            "4 % more than with it: backlash makes none of its error"
-        );
     }
 }

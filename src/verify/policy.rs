@@ -59,8 +59,8 @@ impl Policy {
     /// The policy of a model's `[verify]` table (`file` names the model file in errors).
     /// With `require` given, the verdicts it lists gate and the others are reported; else
     /// every verdict gates but those under `report`. A bound is written with its unit
-    /// (`"3 ×"` or `"3 x"` for a ratio, `"2 %"` for a deviation), and only verdicts whose
-    /// figure is a ratio or a deviation take one.
+    /// (`"3 ×"` or `"3 x"` for a ratio, `"2 %"` for a deviation or a share), and only
+    /// verdicts whose figure is a ratio, a deviation or a share take one.
     pub fn from_section(section: &VerifySection, file: &Path) -> Result<Policy, InputError> {
         let err = |field: String, message: String, fix: String| {
             InputError::new(message).field(field).fix(fix).in_file(file)
@@ -185,7 +185,9 @@ fn bound_of(kind: &Kind, value: &toml::Value) -> Result<f64, (String, String)> {
         other => unit == other,
     };
     if !unit_ok {
-        let what = if kind.unit == "%" {
+        let what = if kind.unit == "%" && kind.at_least {
+            "a share in %"
+        } else if kind.unit == "%" {
             "a deviation in %"
         } else {
             "a ratio (× or x)"

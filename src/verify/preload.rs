@@ -54,7 +54,8 @@ pub struct PreloadThreshold {
 
 /// Whether a run of `r` kept every mesh on its flank and loaded.
 fn backlash_free(r: &RunStats) -> bool {
-    let events: usize = r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
+    let events: usize =
+        r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
     events == 0 && r.stopped.is_none() && r.min_force.iter().all(|f| f.is_finite() && *f > 0.0)
 }
 
@@ -80,7 +81,11 @@ fn run_at(
         sim::progress::extend((until - tracker.time()) / p.dt);
         stopped = Divergence::recorded(tracker.run(until, &mut |_| {}))?;
         let r = tracker.stats();
-        lost = r.contact_losses.iter().chain(&r.force_reversals).any(|&e| e > 0);
+        lost = r
+            .contact_losses
+            .iter()
+            .chain(&r.force_reversals)
+            .any(|&e| e > 0);
         if stopped.is_some() || lost {
             break;
         }
@@ -117,20 +122,21 @@ pub fn threshold(
     let wall = std::time::Instant::now();
     let scale = p.conditions.faults.preload_scale;
     let mut runs: Vec<PreloadRun> = Vec::new();
-    let pair = |runs: &mut Vec<PreloadRun>, points: [f64; 2], what: &str| -> Result<(), Divergence> {
-        progress(&format!(
-            "preload needed, {what}: reversal at {:.4} and {:.4} of the designed preload",
-            points[0], points[1]
-        ));
-        let jobs = points
-            .iter()
-            .map(|&x| move || run_at(p, scale, x, trajectory, duration))
-            .collect();
-        for run in crate::parallel(jobs) {
-            runs.push(run?);
-        }
-        Ok(())
-    };
+    let pair =
+        |runs: &mut Vec<PreloadRun>, points: [f64; 2], what: &str| -> Result<(), Divergence> {
+            progress(&format!(
+                "preload needed, {what}: reversal at {:.4} and {:.4} of the designed preload",
+                points[0], points[1]
+            ));
+            let jobs = points
+                .iter()
+                .map(|&x| move || run_at(p, scale, x, trajectory, duration))
+                .collect();
+            for run in crate::parallel(jobs) {
+                runs.push(run?);
+            }
+            Ok(())
+        };
     let ladder: Vec<f64> = (1..=LADDER).rev().map(|k| scale * 0.5f64.powi(k)).collect();
     for rungs in ladder.chunks(2) {
         pair(&mut runs, [rungs[0], rungs[1]], "ladder")?;

@@ -207,8 +207,9 @@ pub struct Tracking {
     pub failure_time: f64,
     /// `conventional`.
     pub conventional: Option<RunStats>,
-    /// `conventional` with every backlash removed: run where the error ratio fails, to
-    /// say how much of the conventional drive's error is backlash.
+    /// `conventional` with every backlash removed: how well the conventional drive would
+    /// track without backlash, the backlash-cost verdict's `E_0` (None where the plant has
+    /// no backlash: `conventional` is then that run).
     pub conventional_without_backlash: Option<RunStats>,
     /// Line removed for the conventional baseline (1-based).
     pub removed_line: usize,
@@ -236,12 +237,17 @@ pub fn tracking(
 }
 
 /// Time steps of the runs [`tracking`] makes for a trajectory of `duration` (s): reversal,
-/// the baseline, and for each motor its failure's second half and the conventional drive
+/// the baseline (with and without backlash), and for each motor its failure's second half and the conventional drive
 /// of the other lines (the baseline's own run reused for its motor).
 pub fn tracking_steps(p: &Prepared, duration: f64, failures: bool, baseline: bool) -> f64 {
     let motors = p.mech.train.motors.len() as f64;
     let runs = 1.0
         + f64::from(u8::from(baseline))
+            * if p.conditions.faults.backlash_scale != 0.0 {
+                2.0
+            } else {
+                1.0
+            }
         + if failures {
             motors * 0.5 + (motors - 1.0)
         } else {
@@ -303,9 +309,13 @@ pub fn tracking_on(
             Ok::<_, Divergence>((first.then(&late), late))
         })
     };
-    // The baseline on a second thread while reversal runs here.
-    let (reversal_part, conventional) = std::thread::scope(|s| {
+    // The conventional drive without backlash, unless the plant has none.
+    let without_backlash = baseline && p.conditions.faults.backlash_scale != 0.0;
+    // The baselines on other threads while reversal runs here.
+    let (reversal_part, conventional, conventional_without_backlash) = std::thread::scope(|s| {
         let conv = s.spawn(|| baseline.then(|| conventional_run(baseline_motor, logs)));
+        let clean =
+            s.spawn(|| without_backlash.then(|| conventional_without_backlash(p, &traj, duration)));
         let reversal = logged(logs, "reversal", &p.mech, |observer| {
             // A run that stops (diverges) keeps what it counted up to the stop.
             let mut tracker = Tracker::new(p, traj.clone(), Allocation::Redundant);
@@ -329,9 +339,14 @@ pub fn tracking_on(
             stats.stopped = stop.map(|d| d.to_string());
             Ok::<_, Divergence>((stats, forks, at))
         });
-        (reversal, conv.join().expect("conventional run"))
+        (
+            reversal,
+            conv.join().expect("conventional run"),
+            clean.join().expect("conventional run without backlash"),
+        )
     });
     let (reversal, forks, failure_time) = reversal_part?;
+    let conventional_without_backlash = conventional_without_backlash.transpose()?;
     let conventional = conventional.transpose()?;
     let (conventional, conventional_late) = conventional.unzip();
     let (failures, failure_baselines) = if failures && !forks.is_empty() {
@@ -360,7 +375,7 @@ pub fn tracking_on(
         failure_baselines,
         failure_time,
         conventional,
-        conventional_without_backlash: None,
+        conventional_without_backlash,
         removed_line,
         meshes: p.mech.train.meshes.iter().map(|m| m.name.clone()).collect(),
         conventional_meshes: conv_mech
@@ -372,6 +387,25 @@ pub fn tracking_on(
         mesh_lines: p.mech.train.meshes.iter().map(|m| m.line).collect(),
         conventional_mesh_lines: conv_mech.train.meshes.iter().map(|m| m.line).collect(),
     })
+}
+
+/// `conventional` with every backlash removed, over the whole trajectory (not logged; a
+/// run that stops keeps what it counted up to the stop).
+fn conventional_without_backlash(
+    p: &Prepared,
+    trajectory: &Sinusoid,
+    duration: f64,
+) -> Result<RunStats, Divergence> {
+    let mut mech = sim::conventional(&p.mech).0;
+    for m in &mut mech.train.meshes {
+        m.backlash = 0.0;
+    }
+    let pc = p.derived(mech);
+    let mut tracker = Tracker::new(&pc, trajectory.clone(), Allocation::Conventional);
+    let stop = Divergence::recorded(tracker.run(duration, &mut |_| {}))?;
+    let mut stats = tracker.stats();
+    stats.stopped = stop.map(|d| d.to_string());
+    Ok(stats)
 }
 
 /// Every forked failure run to the end, and the conventional drive of the lines that remain

@@ -136,12 +136,12 @@ pub const BASELINE_LOSES_CONTACT: Kind = Kind {
     at_least: true,
     adjustable: false,
 };
-pub const ERROR_RATIO: Kind = Kind {
-    id: "error-ratio",
-    name: "baseline error / RBR error",
-    unit: "×",
+pub const BACKLASH_COST: Kind = Kind {
+    id: "backlash-cost",
+    name: "backlash cost removed",
+    unit: "%",
     runs: &["reversal", "conventional"],
-    bound: ERROR_RATIO_BOUND,
+    bound: BACKLASH_COST_BOUND,
     at_least: true,
     adjustable: true,
 };
@@ -186,7 +186,7 @@ pub const CAPACITY: Kind = Kind {
 pub const KINDS: [&Kind; 7] = [
     &BACKLASH_FREE,
     &BASELINE_LOSES_CONTACT,
-    &ERROR_RATIO,
+    &BACKLASH_COST,
     &FAIL_SAFE,
     &STRUCTURE_MATRIX,
     &ACCELERATION,
@@ -305,13 +305,18 @@ fn tracking_verdicts(
         return out;
     };
     out.push(baseline_loses_contact(t, c));
-    let ratio = error_ratio(c, r, policy.bound(&ERROR_RATIO));
-    // The ratio measures what the backlash costs at torque reversals: none, nothing shown.
-    out.push(if untested.is_empty() {
-        ratio
-    } else {
-        ratio.not_applicable(untested)
-    });
+    // Without backlash to remove (`--inject backlash:0`) the conventional run is its own
+    // run without backlash.
+    let without = t.conventional_without_backlash.as_ref().unwrap_or(c);
+    let cost = backlash_cost(c, without, r, policy.bound(&BACKLASH_COST));
+    // The share measures what the backlash costs at torque reversals: none, nothing shown.
+    out.push(
+        if untested.is_empty() || cost.state == State::NotApplicable {
+            cost
+        } else {
+            cost.not_applicable(untested)
+        },
+    );
     if let (Some(failures), Some(bases)) = (&t.failures, &t.failure_baselines) {
         let settle = crate::sim::settling_time(v.bandwidth);
         out.push(fail_safe(
@@ -326,40 +331,86 @@ fn tracking_verdicts(
     out
 }
 
-/// The conventional drive's largest tracking error over the RBR drive's, on the same
-/// trajectory: at least `bound` (default [`ERROR_RATIO_BOUND`]).
-pub fn error_ratio(conventional: &RunStats, rbr: &RunStats, bound: f64) -> Verdict {
-    let (c, r) = (conventional, rbr);
-    let ratio = c.max_error / r.max_error;
-    let stopped: Vec<String> = [("conventional", c), ("RBR", r)]
-        .iter()
-        .filter_map(|(name, s)| {
-            s.stopped
-                .as_ref()
-                .map(|w| format!("the {name} run stopped ({w}); "))
-        })
-        .collect();
-    Verdict::new(
-        &ERROR_RATIO,
+/// The share of what backlash costs the conventional drive that the RBR drive removes, on
+/// the same trajectory: `(E_conv - E_rbr) / (E_conv - E_0)` from the largest tracking
+/// errors of the conventional drive (`conventional`), of the same drive without backlash
+/// (`without`, `E_0`) and of the RBR drive (`rbr`): 1 when the RBR drive tracks as well as
+/// a conventional drive without backlash, 0 when as badly as the one with it. At least
+/// `bound` (default [`BACKLASH_COST_BOUND`]); not applicable when backlash makes less than
+/// [`BACKLASH_SHARE_MIN`] of `E_conv` (there is then too little of it to measure).
+pub fn backlash_cost(
+    conventional: &RunStats,
+    without: &RunStats,
+    rbr: &RunStats,
+    bound: f64,
+) -> Verdict {
+    let (c, w, r) = (conventional.max_error, without.max_error, rbr.max_error);
+    let stopped: Vec<String> = [
+        ("conventional", conventional),
+        ("conventional without backlash", without),
+        ("RBR", rbr),
+    ]
+    .iter()
+    .filter_map(|(name, s)| {
+        s.stopped
+            .as_ref()
+            .map(|why| format!("the {name} run stopped ({why}); "))
+    })
+    .collect();
+    let share = 1.0 - w / c;
+    let removed = (c - r) / (c - w);
+    let verdict = Verdict::new(
+        &BACKLASH_COST,
         stopped.is_empty(),
-        ratio,
+        if removed.is_finite() { removed } else { 0.0 },
         bound,
         format!(
-            "{}largest tracking error: conventional {:.3e} rad, RBR {:.3e} rad (rms {:.3e} / {:.3e})",
+            "{}(E_conv - E_rbr) / (E_conv - E_0) from the largest tracking errors: conventional E_conv {c:.3e} rad, the same without backlash E_0 {w:.3e} rad ({}), RBR E_rbr {r:.3e} rad (rms {:.3e}, {:.3e}, {:.3e}); the extra line's cost, E_rbr / E_0: {:.2} x",
             stopped.concat(),
-            c.max_error,
-            r.max_error,
-            c.rms_error,
-            r.rms_error
+            backlash_share(c, w),
+            conventional.rms_error,
+            without.rms_error,
+            rbr.rms_error,
+            r / w
         ),
-    )
+    );
+    if stopped.is_empty() && !(share >= BACKLASH_SHARE_MIN) {
+        verdict.not_applicable(format!(
+            "backlash makes {:.1} % of the conventional drive's largest error ({c:.3e} rad against {w:.3e} rad without it), less than the {:.0} % needed to measure what removing it is worth",
+            100.0 * share.max(0.0),
+            100.0 * BACKLASH_SHARE_MIN
+        ))
+    } else {
+        verdict
+    }
 }
 
-/// The error ratio (conventional error over the RBR drive's) must be at least this: the RBR
-/// drive's error at most a fifth of the conventional one's. The drive exists to remove what
-/// the backlash costs, and a drive that removed less than 80 % of it would not be worth its
-/// extra line.
-pub const ERROR_RATIO_BOUND: f64 = 5.0;
+/// What backlash makes of the conventional drive's largest error, from that error with
+/// and without backlash (rad). Removing it may also leave the error larger (the other
+/// errors no longer partly cancel it): then it makes none.
+fn backlash_share(with: f64, without: f64) -> String {
+    if without < with {
+        format!(
+            "backlash makes {:.0} % of it",
+            100.0 * (1.0 - without / with)
+        )
+    } else {
+        format!(
+            "{:.0} % more than with it: backlash makes none of it",
+            100.0 * (without / with - 1.0)
+        )
+    }
+}
+
+/// The share of backlash's cost the RBR drive must remove: at least 80 %. The drive exists
+/// to remove what the backlash costs, and a drive that removed less than 80 % of it would
+/// not be worth its extra line (the bound the error ratio's 5 x stood for).
+pub const BACKLASH_COST_BOUND: f64 = 0.8;
+
+/// The backlash-cost verdict is not applicable when backlash makes less than this share of
+/// the conventional drive's largest error: a share that small is within what the other
+/// errors of the two drives (their compliance, their controllers' transients) move.
+pub const BACKLASH_SHARE_MIN: f64 = 0.1;
 
 /// Baseline loses contact: where the conventional drive's joint torques reverse, a mesh of
 /// its (backlash-afflicted) lines must lose contact — the positive control of the contact
@@ -664,3 +715,18 @@ pub fn capacity(a: &Probes, alternatives: &[Alternative], bound: f64) -> Verdict
 /// line's gears rattling in their backlash: its error may be up to this multiple of that of
 /// the conventional drive of the remaining lines.
 pub const FAIL_SAFE_FACTOR: f64 = 2.0;
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn backlash_makes_none_of_an_error_its_removal_does_not_lower() {
+        assert_eq!(
+            super::backlash_share(2.0e-3, 5.0e-4),
+            "backlash makes 75 % of it"
+        );
+        assert_eq!(
+            super::backlash_share(6.538e-1, 6.770e-1),
+            "4 % more than with it: backlash makes none of it"
+        );
+    }
+}
