@@ -70,7 +70,8 @@ enum Command {
         json: bool,
         /// Inject a fault into the plant (the controller is not told), repeatable: a
         /// negative control. motor-direction:K (motor K pushes the other way), no-preload
-        /// (the null-space preload multiplier held at 0), backlash:X (every backlash xX).
+        /// (the null-space preload multiplier held at 0), preload:X (every motor's preload
+        /// xX), backlash:X (every backlash xX).
         #[arg(long, value_name = "FAULT")]
         inject: Vec<String>,
         /// The plant of the tracking runs: `ideal` (the controller's own model) or
@@ -78,6 +79,11 @@ enum Command {
         /// a plant 5 % heavier than the model). Default: the model's `[plant]`, else ideal.
         #[arg(long, value_enum)]
         plant: Option<PlantProfile>,
+        /// Also say why the RBR drive tracks as it does: rerun `reversal` with rigid meshes
+        /// (x100 stiffness), with a constant null-space multiplier, and with the extra line's
+        /// gears light, each against the conventional drive without backlash.
+        #[arg(long)]
+        explain: bool,
         #[command(flatten)]
         logs: LogArgs,
     },
@@ -388,6 +394,7 @@ fn run(command: Command) -> Result<(), Failure> {
             json,
             inject,
             plant,
+            explain,
             logs,
         } => {
             let path = match path {
@@ -404,7 +411,16 @@ fn run(command: Command) -> Result<(), Failure> {
             let d = design::design(&m)?;
             let book = logs.book(&m.name)?;
             let v = with_progress(|progress| {
-                rbr::verify::verify(&m, &d, &faults, &plant, &policy, progress, book.as_ref())
+                rbr::verify::verify(
+                    &m,
+                    &d,
+                    &faults,
+                    &plant,
+                    &policy,
+                    explain,
+                    progress,
+                    book.as_ref(),
+                )
             });
             let v = match v {
                 Err(rbr::verify::VerifyError::Input(e)) => return Err(Failure::Input(e)),

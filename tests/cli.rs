@@ -509,7 +509,8 @@ fn the_backlash_cost_verdict_measures_the_share_of_backlash_the_rbr_drive_remove
     // drive tracks worse than the conventional one: the share is negative and fails. The
     // run without backlash is the conventional run of `--inject backlash:0` (the plant
     // changed another way: there by the fault, here mesh by mesh); there backlash costs
-    // nothing, nothing is rerun, and the verdict is not applicable, which exits 3.
+    // nothing, nothing is rerun, and the verdict is not applicable (the run exits 1: its
+    // baseline loses no contact).
     let o = rbr(&["verify", DOUBLE_PENDULUM, "--json", "--no-log"]);
     let list = verdicts(&o);
     let v = verdict(&list, "backlash cost removed");
@@ -532,6 +533,10 @@ fn the_backlash_cost_verdict_measures_the_share_of_backlash_the_rbr_drive_remove
         )) && detail.contains(&format!("E_rbr / E_0: {:.2} x", rbr_error / without)),
         "{v}"
     );
+    assert!(
+        json["explanation"].is_null(),
+        "a plain verify explains nothing"
+    );
     let (o, list) = injected(DOUBLE_PENDULUM, "backlash:0");
     let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     let removed = json["tracking"]["conventional"]["max_error"]
@@ -551,6 +556,56 @@ fn the_backlash_cost_verdict_measures_the_share_of_backlash_the_rbr_drive_remove
             .contains("backlash makes 0.0 %"),
         "{v}"
     );
+}
+
+#[test]
+fn explain_reruns_reversal_with_one_change_at_a_time() {
+    // `--explain` on two models: three reruns of reversal, each with its figures. Scaling
+    // every mesh's stiffness by 100 scales the stiffness matrix alone, so every mesh mode
+    // of the rigid-mesh drive is exactly 10 x the verified one's; the constant multiplier
+    // and the light extra line change the run (their errors differ from the verified
+    // one's); the share of the gap each closes follows from the errors.
+    for model in [PAPER_URDF_MODEL, DOUBLE_PENDULUM] {
+        let o = rbr(&["verify", model, "--explain", "--json", "--no-log"]);
+        let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        let e = &json["explanation"];
+        let ablations = e["ablations"].as_array().expect("ablations");
+        assert_eq!(ablations.len(), 3, "{e}");
+        let (rbr_error, clean) = (
+            e["rbr_error"].as_f64().unwrap(),
+            e["without_backlash_error"].as_f64().unwrap(),
+        );
+        assert_eq!(
+            rbr_error,
+            json["tracking"]["reversal"]["max_error"].as_f64().unwrap()
+        );
+        let lowest = json["modes"]["lowest"].as_f64().unwrap();
+        let rigid = &ablations[0];
+        assert!(
+            rigid["change"]
+                .as_str()
+                .unwrap()
+                .starts_with("rigid meshes")
+        );
+        let ratio = rigid["lowest_mode_hz"].as_f64().unwrap() / lowest;
+        assert!((ratio - 10.0).abs() < 1e-6, "{model}: {ratio}");
+        assert!(rigid["dt"].as_f64().unwrap() <= json["dt"].as_f64().unwrap());
+        for a in ablations {
+            let error = a["run"]["max_error"].as_f64().unwrap();
+            assert!(a["run"]["stopped"].is_null(), "{a}");
+            assert!(error.is_finite() && error > 0.0, "{a}");
+            assert!((error - rbr_error).abs() > 1e-3 * rbr_error, "{model}: {a}");
+            if rbr_error > clean {
+                let closed = (rbr_error - error) / (rbr_error - clean);
+                assert!(
+                    (a["gap_closed"].as_f64().unwrap() - closed).abs() < 1e-12,
+                    "{a}"
+                );
+            } else {
+                assert!(a["gap_closed"].is_null(), "{a}");
+            }
+        }
+    }
 }
 
 #[test]

@@ -150,10 +150,26 @@ fn backlash_cost_says_what_share_of_backlash_the_rbr_drive_removes() {
             small.reason
         );
     }
+    // A conventional drive that saturated its motors makes the comparison not applicable,
+    // with its saturated updates and peak command.
+    let mut saturated = with_error(6e-3);
+    (saturated.saturated, saturated.peak_torque_fraction) = (12, 1.3);
+    let v = backlash_cost(&saturated, &clean, &with_error(2.5e-3), bound);
+    assert_eq!(v.state, State::NotApplicable, "{v:?}");
+    assert!(
+        v.reason.contains("on 12 updates (peak command 1.30"),
+        "{}",
+        v.reason
+    );
+    // A model's bound moves the verdict: 62.5 % holds against 60 %.
+    assert!(backlash_cost(&conv, &clean, &with_error(3.5e-3), 0.6).holds());
     // A run that stopped fails it, applicable or not.
     let mut stopped = with_error(2e-3);
     stopped.stopped = Some("diverged".into());
     assert!(backlash_cost(&conv, &stopped, &with_error(2.5e-3), bound).fails());
+    let mut stopped_small = with_error(5.7e-3);
+    stopped_small.stopped = Some("diverged".into());
+    assert!(backlash_cost(&conv, &stopped_small, &with_error(1e-3), bound).fails());
 }
 
 #[test]

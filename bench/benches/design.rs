@@ -180,6 +180,7 @@ fn simulation(c: &mut Criterion) {
                 &rbr::sim::Faults::default(),
                 &rbr::sim::Plant::ideal(),
                 &rbr::verify::Policy::default(),
+                false,
                 &|_| {},
                 None,
             )

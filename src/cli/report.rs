@@ -574,7 +574,7 @@ fn conditions(v: &crate::verify::Verification) -> String {
     }
     if let Some(pt) = &v.preload_threshold {
         s += &format!(
-            "  preload needed: reversal stays backlash-free down to {:.4} of the designed preload{} (found in {} runs, {:.1} s wall; to a factor 2^(1/9) above 1/1024 of it){}
+            "  preload needed: reversal stays backlash-free down to {:.4} of the designed preload{} (found in {} runs, {:.1} s wall; to a factor {:.3}, from 1/1024 of the verified preload up){}
 ",
             pt.holds_at,
             pt.fails_at.map_or(" and without any".to_string(), |f| format!(
@@ -582,10 +582,11 @@ fn conditions(v: &crate::verify::Verification) -> String {
             )),
             pt.runs.len(),
             pt.wall_s,
+            crate::verify::PRELOAD_RESOLUTION,
             if pt.monotone {
                 ""
             } else {
-                "; not monotone: some larger preload lost contact (see preload_threshold.runs)"
+                "; not monotone: a run with more preload did not hold (see preload_threshold.runs)"
             }
         );
     }
@@ -634,6 +635,9 @@ fn runs(v: &crate::verify::Verification) -> String {
         list.push(("reversal".into(), &t.reversal.timing));
         if let Some(c) = &t.conventional {
             list.push(("conventional".into(), &c.timing));
+        }
+        if let Some(c) = &t.conventional_without_backlash {
+            list.push(("conv. no backlash".into(), &c.timing));
         }
         for (k, f) in t.failures.iter().flatten().enumerate() {
             list.push((format!("failure-motor{}", k + 1), &f.timing));
@@ -719,6 +723,9 @@ pub fn verification(v: &crate::verify::Verification) -> String {
             s += &format!("  not applicable: {}\n", x.reason);
         }
     }
+    if let Some(e) = &v.explanation {
+        s += &explanation(e);
+    }
     s += &runs(v);
     if let Some(gm) = &v.gear_match {
         // The headline only: the scan is in `rbr design -o`'s summary.txt.
@@ -745,6 +752,43 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         count(crate::verify::State::NotApplicable),
         v.wall_time
     );
+    s
+}
+
+/// The ablations of `--explain`: each change's largest error against the verified RBR
+/// drive's and the conventional drive's without backlash.
+fn explanation(e: &crate::verify::Explanation) -> String {
+    let mut s = format!(
+        "\nWhy the RBR drive tracks as it does (--explain, {:.1} s wall): largest error {:.3e} rad, the conventional drive without backlash {:.3e} rad{}\n",
+        e.wall_s,
+        e.rbr_error,
+        e.without_backlash_error,
+        if e.rbr_error > e.without_backlash_error {
+            format!(
+                ": the extra line costs {:.3e} rad",
+                e.rbr_error - e.without_backlash_error
+            )
+        } else {
+            ": no extra cost to explain".to_string()
+        }
+    );
+    for a in &e.ablations {
+        s += &format!(
+            "  {}: {:.3e} rad{} (dt {:.3e} s, lowest mesh mode {:.1} Hz{})\n",
+            a.change,
+            a.run.max_error,
+            a.gap_closed.map_or(String::new(), |g| format!(
+                ", closes {:.0} % of the gap",
+                100.0 * g
+            )),
+            a.dt,
+            a.lowest_mode_hz,
+            a.run
+                .stopped
+                .as_ref()
+                .map_or(String::new(), |w| format!("; stopped: {w}"))
+        );
+    }
     s
 }
 

@@ -31,6 +31,8 @@ pub(super) struct Controller {
     pub(super) limit: Vec<f64>,
     pub(super) allocation: Allocation,
     pub(super) held_lambda: f64,
+    /// The multiplier held constant (at least what each update's preloads need), if set.
+    pub(super) constant_multiplier: Option<f64>,
     pub(super) kp: f64,
     pub(super) kd: f64,
     /// Per mesh: static force per unit torque of its line's motor, N per N m.
@@ -117,6 +119,7 @@ impl Controller {
             limit: mech.train.motors.iter().map(|m| m.torque_max).collect(),
             allocation,
             held_lambda: f64::NEG_INFINITY,
+            constant_multiplier: c.constant_multiplier,
             kp: wc * wc,
             kd: 2.0 * DAMPING_RATIO * wc,
             unit_force,
@@ -200,10 +203,14 @@ impl Controller {
             need[k] = need[k].max(self.preload[k] + extra);
         }
         let d = drive::distribute(&self.pinv, &self.xi0, &self.dir, &need, &self.limit, tau);
-        let decay = (-dt_update / hold).exp();
-        self.held_lambda = d
-            .lambda
-            .max(self.held_lambda * decay + d.lambda * (1.0 - decay));
+        self.held_lambda = match self.constant_multiplier {
+            Some(l) => d.lambda.max(l),
+            None => {
+                let decay = (-dt_update / hold).exp();
+                d.lambda
+                    .max(self.held_lambda * decay + d.lambda * (1.0 - decay))
+            }
+        };
         &d.xi + &self.xi0 * (self.held_lambda - d.lambda)
     }
 }

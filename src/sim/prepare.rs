@@ -33,15 +33,19 @@ pub struct Conditions {
     pub mode_margin: f64,
     /// Time constant (s) over which the null-space preload multiplier may fall.
     pub preload_hold: f64,
-    /// Faults injected into the plant (the controller is not told).
+    /// The null-space preload multiplier held at this value instead (N m per unit of the
+    /// null vector; raised only at an update whose preloads need more): the ablation that
+    /// shows what its time variation costs the tracking. None: it follows the command.
+    pub constant_multiplier: Option<f64>,
+    /// Faults injected into the plant (the controller is not told, but for the preload).
     pub faults: Faults,
     /// How the plant departs from the controller's model (friction, sensors, latency,
     /// inertia).
     pub plant: crate::sim::Plant,
 }
 
-/// Faults injected into the plant, the controller not told: the negative controls that
-/// show the verdicts can fail.
+/// Faults injected into the plant, the controller not told (but for the preload, its own
+/// setting): the negative controls that show the verdicts can fail.
 #[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Faults {
     /// Transmission line (1-based) whose motor pushes against its rated direction: the
@@ -83,6 +87,11 @@ impl Faults {
         out
     }
 
+    /// Whether the plant has backlash (not removed by `backlash:0`).
+    pub fn has_backlash(&self) -> bool {
+        self.backlash_scale != 0.0
+    }
+
     /// Whether any fault is injected.
     pub fn any(&self) -> bool {
         *self != Faults::default()
@@ -106,6 +115,7 @@ impl Default for Conditions {
             steps_per_period: 20.0,
             mode_margin: 20.0,
             preload_hold: 0.05,
+            constant_multiplier: None,
             faults: Faults::default(),
             plant: crate::sim::Plant::ideal(),
         }
@@ -136,7 +146,8 @@ pub fn mesh_modes(mech: &Mechanism) -> Modes {
 /// bandwidth its lowest mesh mode allows, and the time step.
 #[derive(Clone, Debug)]
 pub struct Prepared {
-    /// The mechanism as simulated (backlash scaled by an injected fault, if any).
+    /// The mechanism as simulated (backlash and preload scaled by an injected fault, if
+    /// any).
     pub mech: Mechanism,
     /// Mesh modes at the design posture.
     pub modes: Modes,
@@ -213,6 +224,11 @@ impl Prepared {
             ..conditions.clone()
         };
         let mech = conditions.faults.plant_of(mech);
+        Prepared::stepped(mech, modes, conditions)
+    }
+
+    /// A prepared mechanism with the time step its modes and conditions ask for.
+    fn stepped(mech: Mechanism, modes: Modes, conditions: Conditions) -> Prepared {
         let step = TimeStep {
             control: conditions.control_period / conditions.steps_per_control,
             lowest_mode: 1.0 / modes.lowest / conditions.steps_per_mode,
@@ -227,6 +243,14 @@ impl Prepared {
             modes,
             conditions,
         }
+    }
+
+    /// Prepare a mechanism derived from this one's plant whose mesh modes differ (stiffer
+    /// meshes, lighter gears) with the same conditions, the bandwidth included, and the
+    /// time step its own modes ask for. The faults are not applied again.
+    pub fn restepped(&self, mech: Mechanism) -> Prepared {
+        let modes = mesh_modes(&mech);
+        Prepared::stepped(mech, modes, self.conditions.clone())
     }
 
     /// Prepare a designed mechanism (faults not yet applied) with the conditions and time

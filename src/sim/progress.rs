@@ -33,6 +33,11 @@ pub fn extend(steps: f64) {
     add(steps);
 }
 
+/// Steps planned that a run will not take (it stopped early), counted as taken.
+pub fn skip(steps: f64) {
+    TAKEN.fetch_add(steps.round().max(0.0) as u64, Ordering::Relaxed);
+}
+
 /// Count one time step taken.
 pub(super) fn step_taken() {
     TAKEN.fetch_add(1, Ordering::Relaxed);

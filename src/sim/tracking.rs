@@ -88,6 +88,12 @@ pub struct RunStats {
 }
 
 impl RunStats {
+    /// Contact losses plus force reversals over every mesh: the events that open a
+    /// mesh's backlash.
+    pub fn backlash_events(&self) -> usize {
+        self.contact_losses.iter().sum::<usize>() + self.force_reversals.iter().sum::<usize>()
+    }
+
     /// The statistics of this run followed by `later` (its continuation, counted from
     /// where this one stopped): counts added, extremes taken, RMS weighted by duration.
     pub fn then(&self, later: &RunStats) -> RunStats {
@@ -588,6 +594,9 @@ pub struct RigidPreview {
     pub torque_reversals: Vec<usize>,
     /// Smallest and largest torque of each joint, N m.
     pub torque_range: Vec<(f64, f64)>,
+    /// Largest null-space preload multiplier the commands held (N m per unit of the null
+    /// vector; None with the multiplier held at 0 by `no-preload`).
+    pub multiplier_max: Option<f64>,
 }
 
 /// The rigid model's motor commands and joint torques along a trajectory.
@@ -604,6 +613,7 @@ pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> Rigi
         peak_command: 0.0,
         torque_reversals: vec![0; n],
         torque_range: vec![(f64::INFINITY, f64::NEG_INFINITY); n],
+        multiplier_max: None,
     };
     let mut sign = vec![0.0; n];
     for s in 0..=samples {
@@ -612,6 +622,12 @@ pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> Rigi
         let (tau, inertia, _) =
             controller.joint_torques(mech, &c.gravity, trajectory, &(&q0 + dq), &dv, t);
         let xi = controller.distribute(mech, &tau, &inertia, period, c.preload_hold);
+        if controller.held_lambda.is_finite() {
+            out.multiplier_max = Some(
+                out.multiplier_max
+                    .map_or(controller.held_lambda, |m| m.max(controller.held_lambda)),
+            );
+        }
         for k in 0..xi.len() {
             out.peak_command = out.peak_command.max(xi[k].abs() / controller.limit[k]);
         }

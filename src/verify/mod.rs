@@ -18,6 +18,7 @@
 //!   ([`sim::Hold`]): the springs' average torque, once the drive has settled, balances
 //!   `A xi_probe`.
 
+mod explain;
 mod policy;
 mod preload;
 mod scenarios;
@@ -28,8 +29,9 @@ use crate::logs::LogBook;
 use crate::sim::{self, Conditions, Divergence, Prepared, RunStats};
 use crate::train;
 use crate::train::mechanism::Mechanism;
+pub use explain::{Ablation, Explanation, LIGHTER, STIFFER};
 pub use policy::{Policy, Rule};
-pub use preload::{PreloadRun, PreloadThreshold};
+pub use preload::{PreloadRun, PreloadThreshold, RESOLUTION as PRELOAD_RESOLUTION};
 pub use scenarios::{
     Probes, REVERSAL_TORQUE, ReversalPlan, Structure, Tracking, accel, reversal_plan, structure,
     tracking, tracking_on, tracking_steps,
@@ -114,6 +116,8 @@ pub struct Verification {
     /// The smallest preload at which `reversal` stays backlash-free (searched where
     /// backlash-free holds; a condition of the design, not a verdict).
     pub preload_threshold: Option<PreloadThreshold>,
+    /// Why the RBR drive tracks as it does (`--explain`; None without it).
+    pub explanation: Option<Explanation>,
     /// Faults injected into the plant (negative controls).
     pub faults: sim::Faults,
     /// The plant profile of the tracking runs.
@@ -186,13 +190,15 @@ impl From<Divergence> for VerifyError {
 }
 
 /// Verify a design: apply the gear-aware match if the model asks for it, lay out the
-/// train, prepare it, run every scenario and judge.
+/// train, prepare it, run every scenario and judge; with `explain`, rerun `reversal` with
+/// one change at a time ([`Explanation`]).
 pub fn verify(
     model: &crate::model::Model,
     design: &Design,
     faults: &sim::Faults,
     plant: &sim::Plant,
     policy: &Policy,
+    explain: bool,
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Verification, VerifyError> {
@@ -243,6 +249,9 @@ pub fn verify(
     v.verdicts = verdicts(&v, &p, policy);
     restoring_preload(&mut v, &p, progress)?;
     preload_threshold(&mut v, &p, progress)?;
+    if explain && let Some(t) = &v.tracking {
+        v.explanation = Some(explain::explain(&p, t, progress)?);
+    }
     v.wall_time = start.elapsed().as_secs_f64();
     Ok(v)
 }
@@ -292,9 +301,10 @@ fn restoring_preload(
             sim::Allocation::Redundant,
             t.plan.duration,
         )?;
-        let events: usize =
-            r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
-        if events == 0 && r.stopped.is_none() {
+        if r.backlash_events() == 0
+            && r.stopped.is_none()
+            && r.min_force.iter().all(|f| f.is_finite() && *f > 0.0)
+        {
             note = format!(
                 "; a preload of {:.1} % of each motor's limit (now {:.1} %) restores it on this plant",
                 fraction * 100.0,
@@ -314,9 +324,13 @@ fn preload_threshold(
     progress: &dyn Fn(&str),
 ) -> Result<(), Divergence> {
     let Some(t) = &v.tracking else { return Ok(()) };
-    if !v
-        .position(&BACKLASH_FREE)
-        .is_some_and(|bf| v.verdicts[bf].holds())
+    // Without preload (injected) there is nothing to search below.
+    let f = &p.conditions.faults;
+    if f.no_preload
+        || f.preload_scale == 0.0
+        || !v
+            .position(&BACKLASH_FREE)
+            .is_some_and(|bf| v.verdicts[bf].holds())
     {
         return Ok(());
     }
@@ -511,6 +525,7 @@ impl Verification {
             alternatives: None,
             reversal: None,
             preload_threshold: None,
+            explanation: None,
             faults: p.conditions.faults.clone(),
             plant: p.conditions.plant.clone(),
             gear_match: None,

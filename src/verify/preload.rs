@@ -9,6 +9,11 @@ use serde::Serialize;
 /// (down to 1/1024: a drive that holds with a thousandth of its preload is shown to
 /// need none to speak of).
 const LADDER: i32 = 10;
+// The ladder is climbed two rungs at a time.
+const _: () = assert!(LADDER % 2 == 0);
+
+/// The threshold is found to within this factor (2^(1/3^ROUNDS)).
+pub const RESOLUTION: f64 = 1.080_059_738_892_306;
 
 /// Geometric trisection rounds after the ladder: each tries two fractions at once (one per
 /// core on two cores) and keeps a third of the interval's logarithm, so two leave the
@@ -39,7 +44,9 @@ pub struct PreloadRun {
 /// The smallest preload at which `reversal` stays backlash-free.
 #[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct PreloadThreshold {
-    /// The smallest fraction of the designed preload tried at which `reversal` held.
+    /// The smallest fraction of the designed preload at which `reversal` held: a run of
+    /// the search, or the verified run's own fraction (its fault's `preload_scale`, 1
+    /// without one) if none of them held.
     pub holds_at: f64,
     /// The largest fraction tried below it at which it did not (None: it held at 0 too).
     pub fails_at: Option<f64>,
@@ -52,11 +59,13 @@ pub struct PreloadThreshold {
     pub wall_s: f64,
 }
 
-/// Whether a run of `r` kept every mesh on its flank and loaded.
+/// Whether a run kept every mesh on its flank and loaded and did not stop: the
+/// backlash-free verdict's test without its count of torque reversals (every run of the
+/// search follows the verified run's trajectory, whose reversals that verdict counted).
 fn backlash_free(r: &RunStats) -> bool {
-    let events: usize =
-        r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
-    events == 0 && r.stopped.is_none() && r.min_force.iter().all(|f| f.is_finite() && *f > 0.0)
+    r.backlash_events() == 0
+        && r.stopped.is_none()
+        && r.min_force.iter().all(|f| f.is_finite() && *f > 0.0)
 }
 
 /// `reversal` with every motor's preload at `fraction` of its designed one (`p`'s preload
@@ -78,24 +87,20 @@ fn run_at(
     let (mut stopped, mut lost) = (None, false);
     for part in 1..=PARTS {
         let until = duration * part as f64 / PARTS as f64;
-        sim::progress::extend((until - tracker.time()) / p.dt);
         stopped = Divergence::recorded(tracker.run(until, &mut |_| {}))?;
-        let r = tracker.stats();
-        lost = r
-            .contact_losses
-            .iter()
-            .chain(&r.force_reversals)
-            .any(|&e| e > 0);
+        lost = tracker.stats().backlash_events() > 0;
         if stopped.is_some() || lost {
             break;
         }
     }
+    // The steps planned for the rest of a run that stopped early.
+    sim::progress::skip((duration - tracker.time()) / p.dt);
     let mut r = tracker.stats();
     r.stopped = stopped.map(|d| d.to_string());
     Ok(PreloadRun {
         fraction,
         holds: !lost && backlash_free(&r),
-        events: r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>(),
+        events: r.backlash_events(),
         simulated_s: r.duration,
         stopped: r.stopped,
     })
@@ -128,6 +133,7 @@ pub fn threshold(
                 "preload needed, {what}: reversal at {:.4} and {:.4} of the designed preload",
                 points[0], points[1]
             ));
+            sim::progress::extend(2.0 * duration / p.dt);
             let jobs = points
                 .iter()
                 .map(|&x| move || run_at(p, scale, x, trajectory, duration))
@@ -162,6 +168,7 @@ pub fn threshold(
     let (hi, lo) = bounds(&runs);
     if lo.is_nan() {
         progress("preload needed: reversal without preload");
+        sim::progress::extend(duration / p.dt);
         runs.push(run_at(p, scale, 0.0, trajectory, duration)?);
     } else {
         let (mut hi, mut lo) = (hi, lo);
@@ -183,4 +190,16 @@ pub fn threshold(
         runs,
         wall_s: wall.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_stated_resolution_is_that_of_the_rounds() {
+        let each_round = 2f64.powf(1.0 / 3f64.powi(super::ROUNDS as i32));
+        assert!(
+            (super::RESOLUTION - each_round).abs() < 1e-12,
+            "{each_round}"
+        );
+    }
 }

@@ -243,7 +243,7 @@ pub fn tracking_steps(p: &Prepared, duration: f64, failures: bool, baseline: boo
     let motors = p.mech.train.motors.len() as f64;
     let runs = 1.0
         + f64::from(u8::from(baseline))
-            * if p.conditions.faults.backlash_scale != 0.0 {
+            * if p.conditions.faults.has_backlash() {
                 2.0
             } else {
                 1.0
@@ -310,12 +310,13 @@ pub fn tracking_on(
         })
     };
     // The conventional drive without backlash, unless the plant has none.
-    let without_backlash = baseline && p.conditions.faults.backlash_scale != 0.0;
+    let without_backlash = baseline && p.conditions.faults.has_backlash();
     // The baselines on other threads while reversal runs here.
     let (reversal_part, conventional, conventional_without_backlash) = std::thread::scope(|s| {
         let conv = s.spawn(|| baseline.then(|| conventional_run(baseline_motor, logs)));
-        let clean =
-            s.spawn(|| without_backlash.then(|| conventional_without_backlash(p, &traj, duration)));
+        let clean = s.spawn(|| {
+            without_backlash.then(|| conventional_without_backlash(p, &conv_mech, &traj, duration))
+        });
         let reversal = logged(logs, "reversal", &p.mech, |observer| {
             // A run that stops (diverges) keeps what it counted up to the stop.
             let mut tracker = Tracker::new(p, traj.clone(), Allocation::Redundant);
@@ -393,10 +394,11 @@ pub fn tracking_on(
 /// run that stops keeps what it counted up to the stop).
 fn conventional_without_backlash(
     p: &Prepared,
+    conventional: &Mechanism,
     trajectory: &Sinusoid,
     duration: f64,
 ) -> Result<RunStats, Divergence> {
-    let mut mech = sim::conventional(&p.mech).0;
+    let mut mech = conventional.clone();
     for m in &mut mech.train.meshes {
         m.backlash = 0.0;
     }

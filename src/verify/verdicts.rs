@@ -50,8 +50,8 @@ pub struct Verdict {
     /// Every mesh the verdict flags (losing contact, reversing force, in backlash, never
     /// loaded), by name; the detail summarizes them per transmission line.
     pub meshes: Vec<String>,
-    /// What figure and bound count: `×` (a ratio), `%` (a relative deviation, figure and
-    /// bound as fractions), `events`, `meshes`.
+    /// What figure and bound count: `×` (a ratio), `%` (a relative deviation or a share,
+    /// figure and bound as fractions), `events`, `meshes`.
     pub unit: String,
 }
 
@@ -102,7 +102,7 @@ pub struct Kind {
     pub bound: f64,
     /// The figure holds at or above the bound (else at or below it).
     pub at_least: bool,
-    /// Whether a model's policy may set the bound: ratios and deviations may be; the counts
+    /// Whether a model's policy may set the bound: ratios, deviations and shares may be; the counts
     /// (`events`, `meshes`) are the claim itself.
     pub adjustable: bool,
 }
@@ -286,7 +286,7 @@ pub(super) fn verdicts(v: &Verification, p: &Prepared, policy: &Policy) -> Vec<V
     out
 }
 
-/// Verdicts of the tracking runs: backlash-free, the conventional baseline, the error ratio
+/// Verdicts of the tracking runs: backlash-free, the conventional baseline, backlash cost
 /// and fail-safe.
 fn tracking_verdicts(
     v: &Verification,
@@ -309,9 +309,11 @@ fn tracking_verdicts(
     // run without backlash.
     let without = t.conventional_without_backlash.as_ref().unwrap_or(c);
     let cost = backlash_cost(c, without, r, policy.bound(&BACKLASH_COST));
-    // The share measures what the backlash costs at torque reversals: none, nothing shown.
+    // The share measures what the backlash costs at torque reversals: none, nothing shown
+    // (unless a run it reads stopped, which fails it).
+    let stopped = [c, without, r].iter().any(|x| x.stopped.is_some());
     out.push(
-        if untested.is_empty() || cost.state == State::NotApplicable {
+        if untested.is_empty() || stopped || cost.state == State::NotApplicable {
             cost
         } else {
             cost.not_applicable(untested)
@@ -337,7 +339,9 @@ fn tracking_verdicts(
 /// (`without`, `E_0`) and of the RBR drive (`rbr`): 1 when the RBR drive tracks as well as
 /// a conventional drive without backlash, 0 when as badly as the one with it. At least
 /// `bound` (default [`BACKLASH_COST_BOUND`]); not applicable when backlash makes less than
-/// [`BACKLASH_SHARE_MIN`] of `E_conv` (there is then too little of it to measure).
+/// [`BACKLASH_SHARE_MIN`] of `E_conv` (there is then too little of it to measure), or when
+/// either conventional run asked a motor for more than its limit (its error is then the
+/// limits' as much as the backlash's).
 pub fn backlash_cost(
     conventional: &RunStats,
     without: &RunStats,
@@ -365,16 +369,42 @@ pub fn backlash_cost(
         if removed.is_finite() { removed } else { 0.0 },
         bound,
         format!(
-            "{}(E_conv - E_rbr) / (E_conv - E_0) from the largest tracking errors: conventional E_conv {c:.3e} rad, the same without backlash E_0 {w:.3e} rad ({}), RBR E_rbr {r:.3e} rad (rms {:.3e}, {:.3e}, {:.3e}); the extra line's cost, E_rbr / E_0: {:.2} x",
+            "{}(E_conv - E_rbr) / (E_conv - E_0) from the largest tracking errors: conventional E_conv {c:.3e} rad, the same without backlash E_0 {w:.3e} rad ({}), RBR E_rbr {r:.3e} rad (rms {:.3e}, {:.3e}, {:.3e}); the extra line's cost, E_rbr / E_0: {:.2} x; saturated updates {}, {}, {} (peak commands {:.2}, {:.2}, {:.2} of a limit)",
             stopped.concat(),
             backlash_share(c, w),
             conventional.rms_error,
             without.rms_error,
             rbr.rms_error,
-            r / w
+            r / w,
+            conventional.saturated,
+            without.saturated,
+            rbr.saturated,
+            conventional.peak_torque_fraction,
+            without.peak_torque_fraction,
+            rbr.peak_torque_fraction
         ),
     );
-    if stopped.is_empty() && !(share >= BACKLASH_SHARE_MIN) {
+    let saturated: Vec<String> = [
+        ("conventional", conventional),
+        ("conventional without backlash", without),
+    ]
+    .iter()
+    .filter(|(_, s)| s.saturated > 0)
+    .map(|(name, s)| {
+        format!(
+            "the {name} drive asked its motors for more than their limits on {} updates (peak command {:.2} of a limit)",
+            s.saturated, s.peak_torque_fraction
+        )
+    })
+    .collect();
+    if !stopped.is_empty() {
+        verdict
+    } else if !saturated.is_empty() {
+        verdict.not_applicable(format!(
+            "{}: its error is then its motors' limits as much as its backlash",
+            saturated.join(", and ")
+        ))
+    } else if !(share >= BACKLASH_SHARE_MIN) {
         verdict.not_applicable(format!(
             "backlash makes {:.1} % of the conventional drive's largest error ({c:.3e} rad against {w:.3e} rad without it), less than the {:.0} % needed to measure what removing it is worth",
             100.0 * share.max(0.0),
@@ -404,7 +434,7 @@ fn backlash_share(with: f64, without: f64) -> String {
 
 /// The share of backlash's cost the RBR drive must remove: at least 80 %. The drive exists
 /// to remove what the backlash costs, and a drive that removed less than 80 % of it would
-/// not be worth its extra line (the bound the error ratio's 5 x stood for).
+/// not be worth its extra line.
 pub const BACKLASH_COST_BOUND: f64 = 0.8;
 
 /// The backlash-cost verdict is not applicable when backlash makes less than this share of
@@ -460,8 +490,7 @@ pub fn backlash_free(
     meshes: MeshNames,
     backlash: (f64, f64),
 ) -> Verdict {
-    let events: usize =
-        r.contact_losses.iter().sum::<usize>() + r.force_reversals.iter().sum::<usize>();
+    let events = r.backlash_events();
     let fewest_reversals = r.torque_reversals.iter().copied().min().unwrap_or(0);
     let loaded = |i: usize| r.min_force[i].is_finite() && r.min_force[i] > 0.0;
     let unloaded: Vec<usize> = (0..r.min_force.len()).filter(|&i| !loaded(i)).collect();

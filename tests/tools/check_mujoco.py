@@ -195,7 +195,7 @@ def main():
     plant, faults = conditions["plant"], conditions["faults"]
     if any(plant[k] for k in ("mesh_loss", "bearing_friction", "bearing_viscous", "joint_counts", "motor_counts", "latency", "inertia_error")):
         raise SystemExit(f"{args.mcap}: the run's plant is not ideal ({plant}); replay an ideal-plant run")
-    if faults["reversed_line"] is not None or faults["no_preload"] or faults["backlash_scale"] != 1.0:
+    if faults["reversed_line"] is not None or faults["no_preload"] or faults["backlash_scale"] != 1.0 or faults.get("preload_scale", 1.0) != 1.0:
         raise SystemExit(f"{args.mcap}: the run has injected faults ({faults}); replay a run without")
     rbr_dt = float(conditions["dt"])
     times = np.array([t for t, _ in log["/joint_states"]])

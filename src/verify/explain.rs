@@ -1,0 +1,158 @@
+//! Why the RBR drive tracks as it does (`rbr verify --explain`): `reversal` rerun with one
+//! property of the drive or of its controller changed at a time, each set against the gap
+//! between the RBR drive's largest error and that of the conventional drive without
+//! backlash (the extra line's cost).
+
+use super::scenarios::Tracking;
+use crate::sim::{self, Allocation, Conditions, Divergence, Prepared, RunStats, Tracker};
+use serde::Serialize;
+
+/// Rigid meshes: every mesh this many times stiffer (its damping ratio kept), so every mesh
+/// mode 10 x higher and the drive's compliance a hundredth: far enough that what is left
+/// of the error is not the meshes'.
+pub const STIFFER: f64 = 100.0;
+
+/// The extra line's gears (every gear of the line the conventional drive leaves out but its
+/// motor's rotor) at this fraction of their mass and inertia: what they add to the drive's
+/// inertia becomes 1 % of it, while the line's meshes stay well-conditioned. The rotor
+/// keeps its inertia: one that light puts its line's mesh modes past what the 5 kHz
+/// controller's rotor-rate feedback can follow (on the double pendulum the run then
+/// saturates its motors on 1077 updates and loses the arm, 1.28 rad off), which is not what
+/// the gears cost.
+pub const LIGHTER: f64 = 0.01;
+
+/// One rerun of `reversal` with one change.
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
+pub struct Ablation {
+    /// What was changed.
+    pub change: String,
+    /// Its time step, s (the changed drive's own modes may ask for a shorter one).
+    pub dt: f64,
+    /// Lowest mesh mode of the changed drive, Hz.
+    pub lowest_mode_hz: f64,
+    /// The run.
+    pub run: RunStats,
+    /// Share of the gap `E_rbr - E_0` this change closes: `(E_rbr - E_a) / (E_rbr - E_0)`
+    /// (1: it tracks as well as the conventional drive without backlash; 0: no change;
+    /// None where the RBR drive already tracks at least as well: no gap).
+    pub gap_closed: Option<f64>,
+}
+
+/// The ablations of a verification.
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
+pub struct Explanation {
+    /// The verified RBR drive's largest tracking error, rad.
+    pub rbr_error: f64,
+    /// The conventional drive's without backlash, rad.
+    pub without_backlash_error: f64,
+    /// (a) rigid meshes, (b) a constant null-space multiplier, (c) the extra line's gears
+    /// light.
+    pub ablations: Vec<Ablation>,
+    /// Wall time of the reruns, s.
+    pub wall_s: f64,
+}
+
+/// `reversal` of `p` on the trajectory of `t`, to its end (a run that stops keeps what it
+/// counted up to the stop).
+fn rerun(p: &Prepared, t: &Tracking) -> Result<RunStats, Divergence> {
+    sim::progress::extend(t.plan.duration / p.dt);
+    let mut tracker = Tracker::new(p, t.plan.trajectory.clone(), Allocation::Redundant);
+    let stop = Divergence::recorded(tracker.run(t.plan.duration, &mut |_| {}))?;
+    let mut stats = tracker.stats();
+    stats.stopped = stop.map(|d| d.to_string());
+    Ok(stats)
+}
+
+/// The three ablations of the verified drive `p` (its tracking runs `t`), on every core.
+pub fn explain(
+    p: &Prepared,
+    t: &Tracking,
+    progress: &dyn Fn(&str),
+) -> Result<Explanation, Divergence> {
+    let wall = std::time::Instant::now();
+    let mut stiff = p.mech.clone();
+    for m in &mut stiff.train.meshes {
+        m.stiffness *= STIFFER;
+    }
+    let mut light = p.mech.clone();
+    let rotor = p
+        .mech
+        .train
+        .motors
+        .iter()
+        .find(|m| m.line == t.removed_line)
+        .map(|m| m.rotor);
+    for (_, g) in light
+        .train
+        .gears
+        .iter_mut()
+        .enumerate()
+        .filter(|(i, g)| g.line == t.removed_line && Some(*i) != rotor)
+    {
+        g.mass *= LIGHTER;
+        g.inertia = g.inertia.map(|x| x * LIGHTER);
+    }
+    let mut changes = vec![
+        (
+            format!("rigid meshes: every mesh {STIFFER} x stiffer"),
+            p.restepped(stiff),
+        ),
+        (
+            format!(
+                "the extra line's gears light: line {}'s but its rotor at {LIGHTER} x their mass and inertia",
+                t.removed_line
+            ),
+            p.restepped(light),
+        ),
+    ];
+    if let Some(l) = t.plan.preview.multiplier_max {
+        changes.insert(
+            1,
+            (
+                format!(
+                    "a constant null-space multiplier: held at {l:.4} N m, the largest the rigid model's commands hold over the trajectory"
+                ),
+                Prepared {
+                    conditions: Conditions {
+                        constant_multiplier: Some(l),
+                        ..p.conditions.clone()
+                    },
+                    ..p.clone()
+                },
+            ),
+        );
+    }
+    progress(&format!(
+        "explain: reversal rerun {} times, one change each",
+        changes.len()
+    ));
+    let jobs = changes
+        .iter()
+        .map(|(_, prepared)| move || rerun(prepared, t))
+        .collect();
+    let runs = crate::parallel(jobs);
+    let rbr_error = t.reversal.max_error;
+    let without_backlash_error = t
+        .conventional_without_backlash
+        .as_ref()
+        .or(t.conventional.as_ref())
+        .map_or(f64::NAN, |r| r.max_error);
+    let mut ablations = Vec::new();
+    for ((change, prepared), run) in changes.into_iter().zip(runs) {
+        let run = run?;
+        ablations.push(Ablation {
+            gap_closed: (rbr_error > without_backlash_error)
+                .then(|| (rbr_error - run.max_error) / (rbr_error - without_backlash_error)),
+            change,
+            dt: prepared.dt,
+            lowest_mode_hz: prepared.modes.lowest,
+            run,
+        });
+    }
+    Ok(Explanation {
+        rbr_error,
+        without_backlash_error,
+        ablations,
+        wall_s: wall.elapsed().as_secs_f64(),
+    })
+}
