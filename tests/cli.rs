@@ -575,11 +575,21 @@ fn explain_reruns_reversal_with_one_change_at_a_time() {
             e["rbr_error"].as_f64().unwrap(),
             e["without_backlash_error"].as_f64().unwrap(),
         );
+        let tracking = &json["tracking"];
         assert_eq!(
             rbr_error,
-            json["tracking"]["reversal"]["max_error"].as_f64().unwrap()
+            tracking["reversal"]["max_error"].as_f64().unwrap()
         );
-        let lowest = json["modes"]["lowest"].as_f64().unwrap();
+        assert_eq!(
+            clean,
+            tracking["conventional_without_backlash"]["max_error"]
+                .as_f64()
+                .unwrap()
+        );
+        let (lowest, dt) = (
+            json["modes"]["lowest"].as_f64().unwrap(),
+            json["dt"].as_f64().unwrap(),
+        );
         let rigid = &ablations[0];
         assert!(
             rigid["change"]
@@ -588,8 +598,29 @@ fn explain_reruns_reversal_with_one_change_at_a_time() {
                 .starts_with("rigid meshes")
         );
         let ratio = rigid["lowest_mode_hz"].as_f64().unwrap() / lowest;
-        assert!((ratio - 10.0).abs() < 1e-6, "{model}: {ratio}");
-        assert!(rigid["dt"].as_f64().unwrap() <= json["dt"].as_f64().unwrap());
+        assert!(
+            (ratio - rbr::verify::STIFFER.sqrt()).abs() < 1e-6,
+            "{model}: {ratio}"
+        );
+        // The constant multiplier changes the controller alone: same drive, same step, the
+        // multiplier the reversal plan's rigid preview reports.
+        let constant = &ablations[1];
+        assert_eq!(constant["dt"].as_f64(), Some(dt), "{constant}");
+        assert_eq!(
+            constant["lowest_mode_hz"].as_f64(),
+            Some(lowest),
+            "{constant}"
+        );
+        let held = tracking["plan"]["preview"]["multiplier_max"]
+            .as_f64()
+            .unwrap();
+        assert!(
+            constant["change"]
+                .as_str()
+                .unwrap()
+                .contains(&format!("held at {held:.4} N m")),
+            "{constant}"
+        );
         for a in ablations {
             let error = a["run"]["max_error"].as_f64().unwrap();
             assert!(a["run"]["stopped"].is_null(), "{a}");

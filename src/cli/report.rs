@@ -774,7 +774,7 @@ fn explanation(e: &crate::verify::Explanation) -> String {
     );
     for a in &e.ablations {
         s += &format!(
-            "  {}: {:.3e} rad{} (dt {:.3e} s, lowest mesh mode {:.1} Hz{})\n",
+            "  {}: {:.3e} rad{} (dt {:.3e} s, lowest mesh mode {:.1} Hz; {} saturated updates, peak command {:.2} of a limit{})\n",
             a.change,
             a.run.max_error,
             a.gap_closed.map_or(String::new(), |g| format!(
@@ -783,6 +783,8 @@ fn explanation(e: &crate::verify::Explanation) -> String {
             )),
             a.dt,
             a.lowest_mode_hz,
+            a.run.saturated,
+            a.run.peak_torque_fraction,
             a.run
                 .stopped
                 .as_ref()

@@ -33,6 +33,7 @@ pub use prepare::{
 };
 pub use probe::{Hold, Probe, probe, probe_steps};
 pub use tracking::{
-    Divergence, RigidPreview, RunStats, RunTiming, Sample, Tracker, interrupt, rigid_preview, track,
+    Divergence, RigidPreview, RunStats, RunTiming, Sample, Tracker, interrupt, rigid_preview,
+    track, track_recorded,
 };
 pub use trajectory::Sinusoid;

@@ -657,6 +657,24 @@ pub fn track(
     Ok(tracker.stats())
 }
 
+/// A tracking run from the start to `duration` s with no observer, whose steps the caller
+/// has planned: a run that stops (diverges, or its contact problem fails) is kept with what
+/// it counted up to the stop (`stopped` says why) and its remaining steps counted as done;
+/// an interruption is still an error.
+pub fn track_recorded(
+    prepared: &Prepared,
+    trajectory: Sinusoid,
+    allocation: Allocation,
+    duration: f64,
+) -> Result<RunStats, Divergence> {
+    let mut tracker = Tracker::new(prepared, trajectory, allocation);
+    let stop = Divergence::recorded(tracker.run(duration, &mut |_| {}))?;
+    super::progress::skip((duration - tracker.time()) / prepared.dt);
+    let mut stats = tracker.stats();
+    stats.stopped = stop.map(|d| d.to_string());
+    Ok(stats)
+}
+
 /// A run that stopped: the simulation diverged, its mesh contact problem was not solved,
 /// or it was interrupted.
 #[derive(Clone, Debug, PartialEq)]

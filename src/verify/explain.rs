@@ -4,7 +4,7 @@
 //! backlash (the extra line's cost).
 
 use super::scenarios::Tracking;
-use crate::sim::{self, Allocation, Conditions, Divergence, Prepared, RunStats, Tracker};
+use crate::sim::{self, Allocation, Conditions, Divergence, Prepared, RunStats};
 use serde::Serialize;
 
 /// Rigid meshes: every mesh this many times stiffer (its damping ratio kept), so every mesh
@@ -34,7 +34,8 @@ pub struct Ablation {
     pub run: RunStats,
     /// Share of the gap `E_rbr - E_0` this change closes: `(E_rbr - E_a) / (E_rbr - E_0)`
     /// (1: it tracks as well as the conventional drive without backlash; 0: no change;
-    /// None where the RBR drive already tracks at least as well: no gap).
+    /// None where the RBR drive already tracks at least as well, no gap, or where this run
+    /// or the verified one stopped).
     pub gap_closed: Option<f64>,
 }
 
@@ -56,11 +57,12 @@ pub struct Explanation {
 /// counted up to the stop).
 fn rerun(p: &Prepared, t: &Tracking) -> Result<RunStats, Divergence> {
     sim::progress::extend(t.plan.duration / p.dt);
-    let mut tracker = Tracker::new(p, t.plan.trajectory.clone(), Allocation::Redundant);
-    let stop = Divergence::recorded(tracker.run(t.plan.duration, &mut |_| {}))?;
-    let mut stats = tracker.stats();
-    stats.stopped = stop.map(|d| d.to_string());
-    Ok(stats)
+    sim::track_recorded(
+        p,
+        t.plan.trajectory.clone(),
+        Allocation::Redundant,
+        t.plan.duration,
+    )
 }
 
 /// The three ablations of the verified drive `p` (its tracking runs `t`), on every core.
@@ -105,23 +107,27 @@ pub fn explain(
             p.restepped(light),
         ),
     ];
-    if let Some(l) = t.plan.preview.multiplier_max {
-        changes.insert(
-            1,
-            (
+    // Under `no-preload` the multiplier is held at 0 already: the rerun is the verified run.
+    let l = t.plan.preview.multiplier_max.unwrap_or(0.0);
+    changes.insert(
+        1,
+        (
+            if t.plan.preview.multiplier_max.is_some() {
                 format!(
                     "a constant null-space multiplier: held at {l:.4} N m, the largest the rigid model's commands hold over the trajectory"
-                ),
-                Prepared {
-                    conditions: Conditions {
-                        constant_multiplier: Some(l),
-                        ..p.conditions.clone()
-                    },
-                    ..p.clone()
+                )
+            } else {
+                "a constant null-space multiplier: held at 0 already (no-preload)".to_string()
+            },
+            Prepared {
+                conditions: Conditions {
+                    constant_multiplier: Some(l),
+                    ..p.conditions.clone()
                 },
-            ),
-        );
-    }
+                ..p.clone()
+            },
+        ),
+    );
     progress(&format!(
         "explain: reversal rerun {} times, one change each",
         changes.len()
@@ -141,8 +147,10 @@ pub fn explain(
     for ((change, prepared), run) in changes.into_iter().zip(runs) {
         let run = run?;
         ablations.push(Ablation {
-            gap_closed: (rbr_error > without_backlash_error)
-                .then(|| (rbr_error - run.max_error) / (rbr_error - without_backlash_error)),
+            gap_closed: (rbr_error > without_backlash_error
+                && run.stopped.is_none()
+                && t.reversal.stopped.is_none())
+            .then(|| (rbr_error - run.max_error) / (rbr_error - without_backlash_error)),
             change,
             dt: prepared.dt,
             lowest_mode_hz: prepared.modes.lowest,

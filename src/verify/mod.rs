@@ -295,16 +295,14 @@ fn restoring_preload(
             m.preload = fraction * m.torque_max;
         }
         let prepared = Prepared { mech, ..p.clone() };
-        let r = sim::track(
+        sim::progress::extend(t.plan.duration / prepared.dt);
+        let r = sim::track_recorded(
             &prepared,
             t.plan.trajectory.clone(),
             sim::Allocation::Redundant,
             t.plan.duration,
         )?;
-        if r.backlash_events() == 0
-            && r.stopped.is_none()
-            && r.min_force.iter().all(|f| f.is_finite() && *f > 0.0)
-        {
+        if preload::backlash_free(&r) {
             note = format!(
                 "; a preload of {:.1} % of each motor's limit (now {:.1} %) restores it on this plant",
                 fraction * 100.0,

@@ -62,7 +62,7 @@ pub struct PreloadThreshold {
 /// Whether a run kept every mesh on its flank and loaded and did not stop: the
 /// backlash-free verdict's test without its count of torque reversals (every run of the
 /// search follows the verified run's trajectory, whose reversals that verdict counted).
-fn backlash_free(r: &RunStats) -> bool {
+pub(super) fn backlash_free(r: &RunStats) -> bool {
     r.backlash_events() == 0
         && r.stopped.is_none()
         && r.min_force.iter().all(|f| f.is_finite() && *f > 0.0)
@@ -126,6 +126,7 @@ pub fn threshold(
 ) -> Result<PreloadThreshold, Divergence> {
     let wall = std::time::Instant::now();
     let scale = p.conditions.faults.preload_scale;
+    assert!(scale > 0.0, "a preload to search below");
     let mut runs: Vec<PreloadRun> = Vec::new();
     let pair =
         |runs: &mut Vec<PreloadRun>, points: [f64; 2], what: &str| -> Result<(), Divergence> {

@@ -402,12 +402,12 @@ fn conventional_without_backlash(
     for m in &mut mech.train.meshes {
         m.backlash = 0.0;
     }
-    let pc = p.derived(mech);
-    let mut tracker = Tracker::new(&pc, trajectory.clone(), Allocation::Conventional);
-    let stop = Divergence::recorded(tracker.run(duration, &mut |_| {}))?;
-    let mut stats = tracker.stats();
-    stats.stopped = stop.map(|d| d.to_string());
-    Ok(stats)
+    sim::track_recorded(
+        &p.derived(mech),
+        trajectory.clone(),
+        Allocation::Conventional,
+        duration,
+    )
 }
 
 /// Every forked failure run to the end, and the conventional drive of the lines that remain

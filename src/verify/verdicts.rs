@@ -384,12 +384,18 @@ pub fn backlash_cost(
             rbr.peak_torque_fraction
         ),
     );
-    let saturated: Vec<String> = [
-        ("conventional", conventional),
-        ("conventional without backlash", without),
-    ]
-    .iter()
-    .filter(|(_, s)| s.saturated > 0)
+    // With no backlash to remove the two runs are one.
+    let runs: &[(&str, &RunStats)] = if std::ptr::eq(without, conventional) {
+        &[("conventional", conventional)]
+    } else {
+        &[
+            ("conventional", conventional),
+            ("conventional without backlash", without),
+        ]
+    };
+    let saturated: Vec<String> = runs
+        .iter()
+        .filter(|(_, s)| s.saturated > 0)
     .map(|(name, s)| {
         format!(
             "the {name} drive asked its motors for more than their limits on {} updates (peak command {:.2} of a limit)",
