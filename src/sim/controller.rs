@@ -115,7 +115,12 @@ impl Controller {
             pinv,
             xi0,
             dir: direction.iter().map(|&d| f64::from(d)).collect(),
-            preload: mech.train.motors.iter().map(|m| m.preload).collect(),
+            preload: mech
+                .train
+                .motors
+                .iter()
+                .map(|m| m.preload * c.faults.preload_scale)
+                .collect(),
             limit: mech.train.motors.iter().map(|m| m.torque_max).collect(),
             allocation,
             held_lambda: f64::NEG_INFINITY,

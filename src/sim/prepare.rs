@@ -58,6 +58,8 @@ pub struct Faults {
     /// Every motor's preload (the least torque it is held at) scaled by this (1: as
     /// designed). The preload is the controller's own setting, so here the controller does
     /// distribute with the scaled preload: the drive as set up with less (or more) of it.
+    /// The reversal trajectory is still planned for the designed preload, so a run under
+    /// this fault follows the verified run's trajectory.
     pub preload_scale: f64,
 }
 
@@ -74,15 +76,12 @@ impl Default for Faults {
 }
 
 impl Faults {
-    /// The mechanism as the plant has it under these faults (every backlash and every
-    /// motor's preload scaled).
+    /// The mechanism as the plant has it under these faults (every backlash scaled; the
+    /// preload is scaled where the controller reads it, [`Faults::preload_scale`]).
     fn plant_of(&self, mech: &Mechanism) -> Mechanism {
         let mut out = mech.clone();
         for m in &mut out.train.meshes {
             m.backlash *= self.backlash_scale;
-        }
-        for m in &mut out.train.motors {
-            m.preload *= self.preload_scale;
         }
         out
     }
@@ -146,8 +145,8 @@ pub fn mesh_modes(mech: &Mechanism) -> Modes {
 /// bandwidth its lowest mesh mode allows, and the time step.
 #[derive(Clone, Debug)]
 pub struct Prepared {
-    /// The mechanism as simulated (backlash and preload scaled by an injected fault, if
-    /// any).
+    /// The mechanism as simulated (backlash scaled by an injected fault, if any; the
+    /// motors' preloads as designed).
     pub mech: Mechanism,
     /// Mesh modes at the design posture.
     pub modes: Modes,

@@ -595,14 +595,18 @@ pub struct RigidPreview {
     /// Smallest and largest torque of each joint, N m.
     pub torque_range: Vec<(f64, f64)>,
     /// Largest null-space preload multiplier the commands held (N m per unit of the null
-    /// vector; None with the multiplier held at 0 by `no-preload`).
+    /// vector; the drive as designed, no fault; None if the allocation never set one).
     pub multiplier_max: Option<f64>,
 }
 
 /// The rigid model's motor commands and joint torques along a trajectory.
 pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> RigidPreview {
     let mech = &p.mech;
-    let c = &p.conditions;
+    // The drive as designed: the faults act on the runs, not on their plan.
+    let c = &super::Conditions {
+        faults: super::Faults::default(),
+        ..p.conditions.clone()
+    };
     let n = mech.arm.dof();
     let mut controller = Controller::new(mech, Allocation::Redundant, c);
     let q0 = DVector::from_column_slice(&mech.posture);

@@ -112,7 +112,7 @@ pub fn explain(
     changes.insert(
         1,
         (
-            if t.plan.preview.multiplier_max.is_some() {
+            if !p.conditions.faults.no_preload {
                 format!(
                     "a constant null-space multiplier: held at {l:.4} N m, the largest the rigid model's commands hold over the trajectory"
                 )

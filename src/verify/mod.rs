@@ -279,7 +279,7 @@ fn restoring_preload(
         .train
         .motors
         .iter()
-        .map(|m| m.preload / m.torque_max)
+        .map(|m| m.preload * p.conditions.faults.preload_scale / m.torque_max)
         .fold(0.0, f64::max);
     let mut note = format!(
         "; no preload up to {:.0} % of the limit restores it",
@@ -294,7 +294,17 @@ fn restoring_preload(
         for m in &mut mech.train.motors {
             m.preload = fraction * m.torque_max;
         }
-        let prepared = Prepared { mech, ..p.clone() };
+        let prepared = Prepared {
+            mech,
+            conditions: sim::Conditions {
+                faults: sim::Faults {
+                    preload_scale: 1.0,
+                    ..p.conditions.faults.clone()
+                },
+                ..p.conditions.clone()
+            },
+            ..p.clone()
+        };
         sim::progress::extend(t.plan.duration / prepared.dt);
         let r = sim::track_recorded(
             &prepared,

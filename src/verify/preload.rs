@@ -2,7 +2,9 @@
 //! `reversal` stays backlash-free, found by trisection. A condition of the design (the
 //! set-up fixes the trajectory and the search fixes the resolution), not a verdict.
 
-use crate::sim::{self, Allocation, Divergence, Prepared, RunStats, Sinusoid, Tracker};
+use crate::sim::{
+    self, Allocation, Conditions, Divergence, Faults, Prepared, RunStats, Sinusoid, Tracker,
+};
 use serde::Serialize;
 
 /// Rungs of the search's ladder: fractions 2^-k of the verified preload, k = LADDER .. 1
@@ -68,21 +70,25 @@ pub(super) fn backlash_free(r: &RunStats) -> bool {
         && r.min_force.iter().all(|f| f.is_finite() && *f > 0.0)
 }
 
-/// `reversal` with every motor's preload at `fraction` of its designed one (`p`'s preload
-/// is `scale` of it), stopped at the end of the first part in which a mesh lost contact or
-/// changed flank.
+/// `reversal` with every motor's preload at `fraction` of its designed one (the fault
+/// `preload:fraction`, the rest of `p`'s faults kept), stopped at the end of the first part
+/// in which a mesh lost contact or changed flank.
 fn run_at(
     p: &Prepared,
-    scale: f64,
     fraction: f64,
     trajectory: &Sinusoid,
     duration: f64,
 ) -> Result<PreloadRun, Divergence> {
-    let mut mech = p.mech.clone();
-    for m in &mut mech.train.motors {
-        m.preload *= fraction / scale;
-    }
-    let prepared = Prepared { mech, ..p.clone() };
+    let prepared = Prepared {
+        conditions: Conditions {
+            faults: Faults {
+                preload_scale: fraction,
+                ..p.conditions.faults.clone()
+            },
+            ..p.conditions.clone()
+        },
+        ..p.clone()
+    };
     let mut tracker = Tracker::new(&prepared, trajectory.clone(), Allocation::Redundant);
     let (mut stopped, mut lost) = (None, false);
     for part in 1..=PARTS {
@@ -137,7 +143,7 @@ pub fn threshold(
             sim::progress::extend(2.0 * duration / p.dt);
             let jobs = points
                 .iter()
-                .map(|&x| move || run_at(p, scale, x, trajectory, duration))
+                .map(|&x| move || run_at(p, x, trajectory, duration))
                 .collect();
             for run in crate::parallel(jobs) {
                 runs.push(run?);
@@ -170,7 +176,7 @@ pub fn threshold(
     if lo.is_nan() {
         progress("preload needed: reversal without preload");
         sim::progress::extend(duration / p.dt);
-        runs.push(run_at(p, scale, 0.0, trajectory, duration)?);
+        runs.push(run_at(p, 0.0, trajectory, duration)?);
     } else {
         let (mut hi, mut lo) = (hi, lo);
         for round in 1..=ROUNDS {

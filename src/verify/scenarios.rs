@@ -276,7 +276,9 @@ pub fn tracking_on(
         .position(|m| m.line == removed_line)
         .expect("the removed line has a motor");
     let half = duration / 2.0;
-    sim::progress::plan(tracking_steps(p, duration, failures, baseline));
+    let planned = tracking_steps(p, duration, failures, baseline);
+    sim::progress::plan(planned);
+    let taken_before = sim::progress::steps().0;
     progress(&format!(
         "reversal{}: {duration:.3} s simulated, dt {:.3e} s",
         if baseline { " and conventional" } else { "" },
@@ -369,6 +371,10 @@ pub fn tracking_on(
     } else {
         (None, None)
     };
+    // Runs that stopped early (and the failures a reversal stopped before half-way never
+    // forked) leave planned steps untaken: count them as done.
+    let taken = (sim::progress::steps().0 - taken_before) as f64;
+    sim::progress::skip(planned - taken);
     Ok(Tracking {
         plan,
         reversal,
