@@ -576,10 +576,10 @@ fn conditions(v: &crate::verify::Verification) -> String {
         s += &format!(
             "  preload needed: reversal stays backlash-free down to {} of the designed preload{} (found in {} runs, {:.1} s wall; to a factor {:.3}, from 1/1024 of the verified preload up){}
 ",
-            fraction(pt.holds_at),
+            crate::verify::preload_fraction(pt.holds_at),
             pt.fails_at.map_or(" and without any".to_string(), |f| format!(
                 ", not at {}",
-                fraction(f)
+                crate::verify::preload_fraction(f)
             )),
             pt.runs.len(),
             pt.wall_s,
@@ -754,17 +754,6 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         v.wall_time
     );
     s
-}
-
-/// A fraction of the designed preload to 3 significant digits (0 as 0).
-fn fraction(x: f64) -> String {
-    if x == 0.0 {
-        "0".into()
-    } else if x >= 0.01 {
-        format!("{x:.4}")
-    } else {
-        format!("{x:.3e}")
-    }
 }
 
 /// The ablations of `--explain`: each change's largest error against the verified RBR

@@ -34,6 +34,6 @@ pub use prepare::{
 pub use probe::{Hold, Probe, probe, probe_steps};
 pub use tracking::{
     Divergence, RigidPreview, RunStats, RunTiming, Sample, Tracker, interrupt, rigid_preview,
-    track, track_recorded,
+    rigid_preview_with, track, track_recorded,
 };
 pub use trajectory::Sinusoid;

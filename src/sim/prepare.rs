@@ -226,6 +226,17 @@ impl Prepared {
         Prepared::stepped(mech, modes, conditions)
     }
 
+    /// The mechanism with each motor's preload as the controller holds it (scaled by an
+    /// injected `preload:X`): for what is judged or drawn against the preload in effect
+    /// (holding, usable capacity, the margin, the logs' preload lines).
+    pub fn controlled_mech(&self) -> Mechanism {
+        let mut out = self.mech.clone();
+        for m in &mut out.train.motors {
+            m.preload *= self.conditions.faults.preload_scale;
+        }
+        out
+    }
+
     /// A prepared mechanism with the time step its modes and conditions ask for.
     fn stepped(mech: Mechanism, modes: Modes, conditions: Conditions) -> Prepared {
         let step = TimeStep {

@@ -601,12 +601,26 @@ pub struct RigidPreview {
 
 /// The rigid model's motor commands and joint torques along a trajectory.
 pub fn rigid_preview(p: &Prepared, trajectory: &Sinusoid, duration: f64) -> RigidPreview {
-    let mech = &p.mech;
     // The drive as designed: the faults act on the runs, not on their plan.
-    let c = &super::Conditions {
-        faults: super::Faults::default(),
-        ..p.conditions.clone()
-    };
+    rigid_preview_with(
+        p,
+        &super::Conditions {
+            faults: super::Faults::default(),
+            ..p.conditions.clone()
+        },
+        trajectory,
+        duration,
+    )
+}
+
+/// [`rigid_preview`] of the controller under conditions `c` (its faults kept).
+pub fn rigid_preview_with(
+    p: &Prepared,
+    c: &super::Conditions,
+    trajectory: &Sinusoid,
+    duration: f64,
+) -> RigidPreview {
+    let mech = &p.mech;
     let n = mech.arm.dof();
     let mut controller = Controller::new(mech, Allocation::Redundant, c);
     let q0 = DVector::from_column_slice(&mech.posture);

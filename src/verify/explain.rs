@@ -107,8 +107,16 @@ pub fn explain(
             p.restepped(light),
         ),
     ];
-    // Under `no-preload` the multiplier is held at 0 already: the rerun is the verified run.
-    let l = t.plan.preview.multiplier_max.unwrap_or(0.0);
+    // The multiplier the run's own controller would hold (its faults kept: a scaled preload
+    // needs less); under `no-preload` it is held at 0 already and the rerun is the verified
+    // run.
+    let l = if p.conditions.faults.any() {
+        sim::rigid_preview_with(p, &p.conditions, &t.plan.trajectory, t.plan.duration)
+            .multiplier_max
+    } else {
+        t.plan.preview.multiplier_max
+    }
+    .unwrap_or(0.0);
     changes.insert(
         1,
         (

@@ -31,7 +31,9 @@ use crate::train;
 use crate::train::mechanism::Mechanism;
 pub use explain::{Ablation, Explanation, LIGHTER, STIFFER};
 pub use policy::{Policy, Rule};
-pub use preload::{PreloadRun, PreloadThreshold, RESOLUTION as PRELOAD_RESOLUTION};
+pub use preload::{
+    PreloadRun, PreloadThreshold, RESOLUTION as PRELOAD_RESOLUTION, fraction as preload_fraction,
+};
 pub use scenarios::{
     Probes, REVERSAL_TORQUE, ReversalPlan, Structure, Tracking, accel, reversal_plan, structure,
     tracking, tracking_on, tracking_steps,
@@ -271,7 +273,8 @@ fn restoring_preload(
     let Some(bf) = v.position(&BACKLASH_FREE) else {
         return Ok(());
     };
-    if p.conditions.plant.is_ideal() || !v.verdicts[bf].fails() {
+    // Under `no-preload` the controller ignores any preload: nothing to try.
+    if p.conditions.plant.is_ideal() || !v.verdicts[bf].fails() || p.conditions.faults.no_preload {
         return Ok(());
     }
     let current = p

@@ -27,6 +27,19 @@ const ROUNDS: usize = 2;
 /// its backlash stops at the end of the part it did so in.
 const PARTS: usize = 40;
 
+/// A fraction of the designed preload to 3 significant digits (0 as 0).
+pub fn fraction(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if x >= 0.1 {
+        format!("{x:.3}")
+    } else if x >= 0.01 {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.2e}")
+    }
+}
+
 /// One `reversal` run of the search.
 #[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct PreloadRun {
@@ -137,8 +150,9 @@ pub fn threshold(
     let pair =
         |runs: &mut Vec<PreloadRun>, points: [f64; 2], what: &str| -> Result<(), Divergence> {
             progress(&format!(
-                "preload needed, {what}: reversal at {:.4} and {:.4} of the designed preload",
-                points[0], points[1]
+                "preload needed, {what}: reversal at {} and {} of the designed preload",
+                fraction(points[0]),
+                fraction(points[1])
             ));
             sim::progress::extend(2.0 * duration / p.dt);
             let jobs = points

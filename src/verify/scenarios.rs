@@ -319,7 +319,7 @@ pub fn tracking_on(
         let clean = s.spawn(|| {
             without_backlash.then(|| conventional_without_backlash(p, &conv_mech, &traj, duration))
         });
-        let reversal = logged(logs, "reversal", &p.mech, |observer| {
+        let reversal = logged(logs, "reversal", &p.controlled_mech(), |observer| {
             // A run that stops (diverges) keeps what it counted up to the stop.
             let mut tracker = Tracker::new(p, traj.clone(), Allocation::Redundant);
             let mut stop = Divergence::recorded(tracker.run(half, observer))?;
@@ -451,13 +451,18 @@ fn failure_runs(
                 let conventional_run = &conventional_run;
                 move || match job {
                     Job::Failure(k, mut f) => {
-                        logged(logs, &format!("failure-motor{}", k + 1), &p.mech, |o| {
-                            // A run that stops keeps what it counted up to the stop.
-                            let stop = Divergence::recorded(f.run(duration, o))?;
-                            let mut stats = f.stats();
-                            stats.stopped = stop.map(|d| d.to_string());
-                            Ok(stats)
-                        })
+                        logged(
+                            logs,
+                            &format!("failure-motor{}", k + 1),
+                            &p.controlled_mech(),
+                            |o| {
+                                // A run that stops keeps what it counted up to the stop.
+                                let stop = Divergence::recorded(f.run(duration, o))?;
+                                let mut stats = f.stats();
+                                stats.stopped = stop.map(|d| d.to_string());
+                                Ok(stats)
+                            },
+                        )
                     }
                     Job::Conventional(k) => conventional_run(k, None).map(|(_, late)| late),
                 }
@@ -592,7 +597,7 @@ fn probes(
                 logged(
                     logs,
                     &format!("{scenario_name}-motor{}", k + 1),
-                    &p.mech,
+                    &p.controlled_mech(),
                     |o| sim::probe(p, k, hold, o),
                 )
             }
@@ -603,7 +608,7 @@ fn probes(
 
 /// The `accel` scenario: one free probe per motor.
 pub fn accel(p: &Prepared, logs: Option<&LogBook>) -> Result<Probes, Divergence> {
-    Ok(probes_from(&p.mech, &probes(p, None, logs)?))
+    Ok(probes_from(&p.controlled_mech(), &probes(p, None, logs)?))
 }
 
 /// The `structure` scenario: one held probe per motor, compared with `designed` (rows).

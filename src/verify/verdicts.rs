@@ -277,7 +277,12 @@ impl Verdict {
 pub(super) fn verdicts(v: &Verification, p: &Prepared, policy: &Policy) -> Vec<Verdict> {
     let mut out = Vec::new();
     if let Some(t) = &v.tracking {
-        out.extend(tracking_verdicts(v, t, &preload_forces(&p.mech), policy));
+        out.extend(tracking_verdicts(
+            v,
+            t,
+            &preload_forces(&p.controlled_mech()),
+            policy,
+        ));
     }
     out.extend(probe_verdicts(v, policy));
     for x in &mut out {
