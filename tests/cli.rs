@@ -473,15 +473,13 @@ fn the_preload_search_brackets_the_preload_reversal_needs() {
         let holds = t["holds_at"].as_f64().expect("searched");
         let fails = t["fails_at"].as_f64().expect("a preload that fails");
         assert!(0.0 < fails && fails < holds && holds < 1.0, "{model}: {t}");
-        assert!(holds / fails <= 2f64.powf(1.0 / 9.0) * (1.0 + 1e-9), "{t}");
+        assert!(
+            holds / fails <= rbr::verify::PRELOAD_RESOLUTION * (1.0 + 1e-9),
+            "{t}"
+        );
         assert_eq!(t["monotone"], true, "{t}");
         let dir = common::tempdir().unwrap();
-        let out = dir.path().join("design");
-        assert!(
-            rbr(&["design", model, "-o", out.to_str().unwrap()])
-                .status
-                .success()
-        );
+        let out = common::designed(dir.path(), "design", std::path::Path::new(model));
         let reversal = |x: f64| {
             let o = rbr(&[
                 "simulate",
@@ -699,12 +697,7 @@ fn simulate_reads_an_emitted_mechanism_and_runs_one_scenario() {
 #[test]
 fn simulate_rejects_bad_mechanism_files_with_exit_2() {
     let dir = common::tempdir().unwrap();
-    let out = dir.path().join("paper");
-    assert!(
-        rbr(&["design", PAPER_URDF_MODEL, "-o", out.to_str().unwrap()])
-            .status
-            .success()
-    );
+    let out = common::paper_mechanism(dir.path());
     let text = std::fs::read_to_string(out.join("mechanism.urdf")).unwrap();
     // A mesh naming a missing link, a non-positive stiffness.
     let first_mesh = |attribute: &str, value: &str| {

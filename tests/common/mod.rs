@@ -35,8 +35,13 @@ pub fn mechanism(name: &str) -> Mechanism {
 
 /// The paper's mechanism written by `rbr design -o` into `dir/paper` (the directory).
 pub fn paper_mechanism(dir: &Path) -> std::path::PathBuf {
-    let out = dir.join("paper");
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/chen-yao-3dof.toml");
+    designed(dir, "paper", &model)
+}
+
+/// `rbr design MODEL -o DIR/NAME`: the emitted mechanism's directory.
+pub fn designed(dir: &Path, name: &str, model: &Path) -> std::path::PathBuf {
+    let out = dir.join(name);
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_rbr"))
         .args([
             "design",
