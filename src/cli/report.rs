@@ -644,6 +644,10 @@ fn runs(v: &crate::verify::Verification) -> String {
             list.push((format!("failure-motor{}", k + 1), &f.timing));
         }
     }
+    if let Some(l) = &v.lost_motion {
+        list.push(("lost-motion-servo".into(), &l.servo_rbr.timing));
+        list.push(("l.-m.-servo-conv.".into(), &l.servo_conventional.timing));
+    }
     for (family, timing) in [
         ("accel", v.accel.as_ref().map(|a| &a.timing)),
         ("structure", v.structure.as_ref().map(|s| &s.timing)),
@@ -727,6 +731,9 @@ pub fn verification(v: &crate::verify::Verification) -> String {
     if let Some(e) = &v.explanation {
         s += &explanation(e);
     }
+    if let Some(l) = &v.lost_motion {
+        s += &lost_motion(l);
+    }
     s += &runs(v);
     if let Some(gm) = &v.gear_match {
         // The headline only: the scan is in `rbr design -o`'s summary.txt.
@@ -753,6 +760,74 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         count(crate::verify::State::NotApplicable),
         v.wall_time
     );
+    s
+}
+
+/// The lost-motion table: per joint, both drives, locked and servo.
+pub fn lost_motion(l: &crate::verify::LostMotion) -> String {
+    let mut s = format!(
+        "\nLost motion at the design posture: torque on one joint at a time, 0 -> +T -> 0 -> -T -> 0, T the torque the RBR drive adds at rest within its motors' limits; locked: every rotor locked, {} static levels per quarter, the drive carrying the test torque alone; servo: the controller holding the posture against gravity, {:.3} s per quarter; conventional: line {} removed\n",
+        l.levels_per_quarter, l.servo_quarter_s, l.removed_line
+    );
+    s += &format!(
+        "  {:<16} {:>10}  {:<13} {:<7} {:>10} {:>12} {:>12} {:>12} {:>16}\n",
+        "joint",
+        "T (N m)",
+        "drive",
+        "test",
+        "backlash",
+        "lost motion",
+        "K near 0",
+        "K near T",
+        "preload capacity"
+    );
+    s += &format!(
+        "  {:<16} {:>10}  {:<13} {:<7} {:>10} {:>12} {:>12} {:>12} {:>16}\n",
+        "", "", "", "", "(arcmin)", "(arcmin)", "(N m/arcmin)", "(N m/arcmin)", "(N m)"
+    );
+    for j in &l.joints {
+        let rows = [
+            ("RBR", "locked", Some(&j.rbr.locked)),
+            ("RBR", "servo", j.rbr.servo.as_ref()),
+            ("conventional", "locked", Some(&j.conventional.locked)),
+            ("conventional", "servo", j.conventional.servo.as_ref()),
+        ];
+        for (i, (drive, test, f)) in rows.iter().enumerate() {
+            let (name, torque) = if i == 0 {
+                (j.joint.clone(), format!("{:.4}", j.torque))
+            } else {
+                (String::new(), String::new())
+            };
+            let cells = match f {
+                Some(f) => format!(
+                    "{:>10} {:>12} {:>12} {:>12} {:>16}",
+                    compact(f.backlash_arcmin),
+                    compact(f.lost_motion_arcmin),
+                    compact(f.stiffness_zero),
+                    compact(f.stiffness_rated),
+                    f.preload_capacity.map_or(String::new(), compact)
+                ),
+                None => "  (the run stopped)".to_string(),
+            };
+            s += &format!("  {name:<16} {torque:>10}  {drive:<13} {test:<7} {cells}\n");
+        }
+    }
+    for (drive, r) in [
+        ("RBR", &l.servo_rbr),
+        ("conventional", &l.servo_conventional),
+    ] {
+        s += &format!(
+            "  servo run, {drive}: {} saturated updates, peak command {:.2} of a limit{}\n",
+            r.saturated,
+            r.peak_torque_fraction,
+            r.stopped
+                .as_ref()
+                .map_or(String::new(), |w| format!("; stopped: {w}"))
+        );
+    }
+    if let Some(p) = &l.plot {
+        s += &format!("  datasheet plot: {}\n", p.display());
+    }
     s
 }
 
@@ -812,7 +887,16 @@ fn quantity(x: f64, unit: &str) -> String {
             format!("{n} {}", if n == 1 { one } else { unit })
         }
         "of limit" => format!("{x:.2} of limit"),
-        _ => format!("{} {unit}", significant(x, 3)),
+        _ => format!("{} {unit}", compact(x)),
+    }
+}
+
+/// Three significant digits, in exponent form below 0.001.
+fn compact(x: f64) -> String {
+    if x != 0.0 && x.abs() < 1e-3 {
+        format!("{x:.2e}")
+    } else {
+        significant(x, 3)
     }
 }
 

@@ -68,6 +68,35 @@ impl LogBook {
         out
     }
 
+    /// Write a file of the whole verification into the log directory (`<dir>/<name>`, an
+    /// image whose encoder goes by the extension): drawn to `<stem>.partial.<ext>` first
+    /// and renamed, so nothing half-written is left; an error is kept for
+    /// [`LogBook::finish`]. Returns the path written.
+    pub fn file(
+        &self,
+        name: &str,
+        write: impl FnOnce(&Path) -> Result<(), String>,
+    ) -> Option<PathBuf> {
+        let path = self.dir.join(name);
+        let partial = path.with_extension(format!(
+            "partial.{}",
+            path.extension().and_then(|e| e.to_str()).unwrap_or("tmp")
+        ));
+        let done = write(&partial)
+            .and_then(|()| std::fs::rename(&partial, &path).map_err(|e| e.to_string()));
+        match done {
+            Ok(()) => Some(path),
+            Err(e) => {
+                let _ = std::fs::remove_file(&partial);
+                self.errors
+                    .lock()
+                    .expect("errors")
+                    .push(format!("{}: {e}", path.display()));
+                None
+            }
+        }
+    }
+
     /// Close every run's files with that run's verdicts (`verdicts(run)` gives the JSON
     /// and the text); runs in name order. Returns what was written, or every error met
     /// while logging.

@@ -12,7 +12,7 @@
 
 mod book;
 pub mod cdr;
-mod plot;
+pub mod plot;
 #[cfg(feature = "rerun")]
 mod rrd;
 

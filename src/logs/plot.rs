@@ -112,3 +112,77 @@ pub fn draw(path: &Path, title: &str, s: &Series, mech: &Mechanism) -> Result<()
     root.present().map_err(|e| e.to_string())?;
     Ok(())
 }
+
+/// One curve of a hysteresis panel: its label, colour index and points (joint deflection
+/// in arcmin, torque in N m).
+pub struct Curve {
+    /// Legend text.
+    pub label: String,
+    /// Colour index ([`colour`]).
+    pub colour: usize,
+    /// (deflection arcmin, torque N m) in cycle order.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Draw hysteresis curves like a reducer's datasheet into `path` (PNG): panels (title,
+/// curves) row by row, `cols` to a row, torque against the joint's deflection.
+pub fn hysteresis(
+    path: &Path,
+    title: &str,
+    panels: &[(String, Vec<Curve>)],
+    cols: usize,
+) -> Result<(), String> {
+    register_font();
+    let cols = cols.max(1);
+    let rows = panels.len().div_ceil(cols).max(1);
+    let root =
+        BitMapBackend::new(path, (560 * cols as u32, 460 * rows as u32 + 50)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root
+        .titled(title, ("sans-serif", 24))
+        .map_err(|e| e.to_string())?;
+    for (area, (name, curves)) in root.split_evenly((rows, cols)).iter().zip(panels) {
+        let all = curves.iter().flat_map(|c| c.points.iter().copied());
+        let (x_lo, x_hi, y_lo, y_hi) = all
+            .fold((0.0f64, 0.0f64, 0.0f64, 0.0f64), |(a, b, c, d), (x, y)| {
+                (a.min(x), b.max(x), c.min(y), d.max(y))
+            });
+        let (xp, yp) = (
+            0.05 * (x_hi - x_lo).max(1e-9),
+            0.05 * (y_hi - y_lo).max(1e-9),
+        );
+        let mut chart = ChartBuilder::on(area)
+            .caption(name, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(60)
+            .build_cartesian_2d((x_lo - xp)..(x_hi + xp), (y_lo - yp)..(y_hi + yp))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("joint deflection (arcmin)")
+            .y_desc("torque (N m)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for c in curves {
+            let colour = colour(c.colour);
+            let style = colour.stroke_width(2);
+            chart
+                .draw_series(LineSeries::new(c.points.iter().copied(), style))
+                .map_err(|e| e.to_string())?
+                .label(c.label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 12))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}

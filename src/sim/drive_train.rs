@@ -166,6 +166,15 @@ fn relative(coeff: &[f64], own: Option<usize>, p: &DVector<f64>, n: usize) -> f6
 }
 
 impl DriveTrain {
+    /// Each mesh's displacement map and force element, in the mechanism's order: its
+    /// displacement is `delta = g . p - offset` (m), `g` (m per rad) over the generalized
+    /// coordinates `p`.
+    pub fn displacement_maps(&self) -> impl Iterator<Item = (&DVector<f64>, f64, &MeshElement)> {
+        self.meshes
+            .iter()
+            .map(|m| (&m.jacobian, m.offset, &m.element))
+    }
+
     /// The meshes as force elements, in the mechanism's order.
     pub fn elements(&self) -> impl Iterator<Item = &MeshElement> {
         self.meshes.iter().map(|m| &m.element)

@@ -16,6 +16,7 @@ pub mod contact;
 mod controller;
 pub mod drive;
 pub mod drive_train;
+pub mod locked;
 pub mod mesh_step;
 pub mod plant;
 mod prepare;
@@ -36,4 +37,4 @@ pub use tracking::{
     Divergence, RigidPreview, RunStats, RunTiming, Sample, Tracker, interrupt, rigid_preview,
     rigid_preview_with, track, track_recorded,
 };
-pub use trajectory::Sinusoid;
+pub use trajectory::{LoadCycle, LoadSequence, Sinusoid};

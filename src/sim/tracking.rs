@@ -185,6 +185,8 @@ pub struct Tracker<'a> {
     sensing: Sensing,
     /// Wall time spent in [`Tracker::run`] since the statistics started, s.
     wall: f64,
+    /// External torques on the joints (a lost-motion test), from the run's start.
+    load: Option<super::LoadSequence>,
 }
 
 /// What the realistic plant adds to a run: the train's friction, the encoders' last
@@ -286,6 +288,7 @@ impl<'a> Tracker<'a> {
                 pending: std::collections::VecDeque::new(),
             },
             wall: 0.0,
+            load: None,
             prepared,
             trajectory,
             world,
@@ -323,7 +326,15 @@ impl<'a> Tracker<'a> {
         fork.edges = self.edges.clone();
         fork.sensing = self.sensing.clone();
         fork.stepper = self.stepper.clone();
+        fork.load = self.load.clone();
         fork
+    }
+
+    /// The run with external torques on its joints (the controller not told): each of
+    /// `load`'s cycles in turn, from the run's start.
+    pub fn with_load(mut self, load: super::LoadSequence) -> Self {
+        self.load = Some(load);
+        self
     }
 
     /// Motor `k` stops (zero torque from now on); the controller, told at once, shares the
@@ -414,6 +425,10 @@ impl<'a> Tracker<'a> {
             self.world.reset_torques();
             world::apply_motor_torques(&mut self.world, &mech.train, &torques);
             self.step_torques = torques;
+            // An external load acts over the step: its value at the step's middle.
+            if let Some((j, torque)) = self.load.as_ref().and_then(|l| l.torque(t + dt / 2.0)) {
+                self.world.add_joint_torque(j, torque);
+            }
             if let Some(f) = &self.sensing.friction {
                 // Friction under the meshes' loads at the step's start.
                 f.apply(&c.plant, &mut self.world, &v, &self.drive.loads(&p, &v), dt);

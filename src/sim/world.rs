@@ -471,7 +471,19 @@ impl World {
     /// rapier (its joint springs and joint damping): stiff against the links' own inertia,
     /// it stays stable at any step.
     pub fn hold_joints(&mut self, stiffness: &[f64], rest: &[f64], damping: &[f64]) {
-        for (k, (&stiffness, &angle)) in stiffness.iter().zip(rest).enumerate() {
+        let joints: Vec<usize> = (0..stiffness.len()).collect();
+        self.hold_coordinates(&joints, stiffness, rest);
+        for (k, &c) in damping.iter().enumerate() {
+            let l = self.coords[k];
+            let dof = self.dof_of(l);
+            self.multibody_mut(l).damping_mut()[dof] += c;
+        }
+    }
+
+    /// Hold generalized coordinates `coords[i]` (order of [`Self::positions`]) with springs
+    /// of `stiffness[i]` N m/rad about `rest[i]` rad, integrated implicitly by rapier.
+    pub fn hold_coordinates(&mut self, coords: &[usize], stiffness: &[f64], rest: &[f64]) {
+        for ((&k, &stiffness), &angle) in coords.iter().zip(stiffness).zip(rest) {
             let l = self.coords[k];
             let mb = self.multibody_mut(l);
             // The revolute joint's free axis is its local x, rapier's angular axis 3.
@@ -479,11 +491,6 @@ impl World {
                 .expect("link")
                 .joint
                 .set_spring(3, stiffness, angle);
-        }
-        for (k, &c) in damping.iter().enumerate() {
-            let l = self.coords[k];
-            let dof = self.dof_of(l);
-            self.multibody_mut(l).damping_mut()[dof] += c;
         }
     }
 

@@ -19,6 +19,7 @@
 //!   `A xi_probe`.
 
 mod explain;
+mod lost_motion;
 mod policy;
 mod preload;
 mod scenarios;
@@ -30,6 +31,10 @@ use crate::sim::{self, Conditions, Divergence, Prepared, RunStats};
 use crate::train;
 use crate::train::mechanism::Mechanism;
 pub use explain::{Ablation, Explanation, LIGHTER, STIFFER};
+pub use lost_motion::{
+    DriveFigures, Figures, JointCurves, JointLostMotion, LEVELS_PER_QUARTER, LOST_MOTION_LEVEL,
+    LostMotion, SERVO_SETTLING_TIMES, arcmin, lost_motion, lost_motion_steps, rated_torque,
+};
 pub use policy::{Policy, Rule};
 pub use preload::{
     PreloadRun, PreloadThreshold, RESOLUTION as PRELOAD_RESOLUTION, fraction as preload_fraction,
@@ -41,9 +46,10 @@ pub use scenarios::{
 use serde::Serialize;
 pub use verdicts::{
     ACCELERATION, BACKLASH_COST, BACKLASH_FREE, BACKLASH_SHARE_MIN, BASELINE_LOSES_CONTACT,
-    CAPACITY, FAIL_SAFE, KINDS, MeshNames, REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Verdict,
-    acceleration as acceleration_verdict, backlash_cost, backlash_free,
-    capacity as capacity_verdict, fail_safe, structure_matrix as structure_verdict,
+    CAPACITY, FAIL_SAFE, KINDS, LOCKED_BACKLASH, LOCKED_BACKLASH_BOUND, MeshNames,
+    REVERSALS_REQUIRED, STRUCTURE_MATRIX, State, Verdict, acceleration as acceleration_verdict,
+    backlash_cost, backlash_free, capacity as capacity_verdict, fail_safe, locked_backlash,
+    structure_matrix as structure_verdict,
 };
 use verdicts::{Kind, verdicts};
 
@@ -60,6 +66,8 @@ pub enum Scenario {
     Conventional,
     /// Motor probes with held joints: the structure matrix.
     Structure,
+    /// The datasheet test per joint, locked input and servo, RBR against conventional.
+    LostMotion,
 }
 
 /// A design the match did not choose, its capacity measured in simulation like the
@@ -115,6 +123,8 @@ pub struct Verification {
     pub alternatives: Option<Vec<Alternative>>,
     /// The reversal trajectory's conditions (amplitudes, frequencies, gravity torques).
     pub reversal: Option<ReversalPlan>,
+    /// `lost-motion`: per joint, the hysteresis figures of both drives, locked and servo.
+    pub lost_motion: Option<LostMotion>,
     /// The smallest preload at which `reversal` stays backlash-free (searched where
     /// backlash-free holds; a condition of the design, not a verdict).
     pub preload_threshold: Option<PreloadThreshold>,
@@ -231,6 +241,7 @@ pub fn verify(
     let alternatives_count = f64::from(u8::from(v.gear_match.is_some())) + 2.0 * motors + 1.0;
     sim::progress::plan_up_front(
         tracking_steps(&p, plan.duration, true, true)
+            + lost_motion_steps(&p)
             + motors * (free_probe + sim::probe_steps(&p, Some(&sim::Hold::new(&p))))
             + alternatives_count * motors * free_probe,
     );
@@ -240,6 +251,7 @@ pub fn verify(
     progress("accel and structure probes");
     v.accel = Some(accel(&p, logs)?);
     v.structure = Some(structure(&p, &design.a(), logs)?);
+    v.lost_motion = Some(lost_motion(&p, progress, logs)?);
     v.alternatives = Some(alternatives(
         model,
         rotor_only,
@@ -468,6 +480,7 @@ pub fn simulate(
         Scenario::Failure => (v.reversal, v.tracking) = run(true, true)?,
         Scenario::Conventional => (v.reversal, v.tracking) = run(false, true)?,
         Scenario::Accel => v.accel = Some(accel(&p, logs)?),
+        Scenario::LostMotion => v.lost_motion = Some(lost_motion(&p, progress, logs)?),
         Scenario::Structure => {
             let a = train::structure_matrix(&mech.arm, &mech.posture, &mech.train)
                 .expect("analysed train");
@@ -536,6 +549,7 @@ impl Verification {
             alternatives: None,
             reversal: None,
             preload_threshold: None,
+            lost_motion: None,
             explanation: None,
             faults: p.conditions.faults.clone(),
             plant: p.conditions.plant.clone(),

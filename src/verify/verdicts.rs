@@ -2,6 +2,7 @@
 
 use super::Alternative;
 use super::Verification;
+use super::lost_motion::{JointLostMotion, LostMotion};
 use super::policy::Policy;
 use super::scenarios::{Probes, Structure, Tracking};
 use crate::sim::{Prepared, RunStats};
@@ -145,6 +146,15 @@ pub const BACKLASH_COST: Kind = Kind {
     at_least: true,
     adjustable: true,
 };
+pub const LOCKED_BACKLASH: Kind = Kind {
+    id: "locked-backlash",
+    name: "locked-input backlash",
+    unit: "×",
+    runs: &["lost-motion"],
+    bound: LOCKED_BACKLASH_BOUND,
+    at_least: false,
+    adjustable: true,
+};
 pub const FAIL_SAFE: Kind = Kind {
     id: "fail-safe",
     name: "fail-safe",
@@ -183,10 +193,11 @@ pub const CAPACITY: Kind = Kind {
 };
 
 /// Every verdict a full verification draws, in the order of its table.
-pub const KINDS: [&Kind; 7] = [
+pub const KINDS: [&Kind; 8] = [
     &BACKLASH_FREE,
     &BASELINE_LOSES_CONTACT,
     &BACKLASH_COST,
+    &LOCKED_BACKLASH,
     &FAIL_SAFE,
     &STRUCTURE_MATRIX,
     &ACCELERATION,
@@ -283,6 +294,9 @@ pub(super) fn verdicts(v: &Verification, p: &Prepared, policy: &Policy) -> Vec<V
             &preload_forces(&p.controlled_mech()),
             policy,
         ));
+    }
+    if let Some(l) = &v.lost_motion {
+        out.push(locked_backlash(l, policy.bound(&LOCKED_BACKLASH)));
     }
     out.extend(probe_verdicts(v, policy));
     for x in &mut out {
@@ -639,6 +653,73 @@ pub fn fail_safe(
         v.detail = format!("{why}; {}", v.detail);
     }
     v
+}
+
+/// The locked-input backlash bound: the claim is that the play is gone and only elastic
+/// deflection is left, so the RBR drive's curve may be at most a tenth as wide at zero
+/// torque as the conventional drive's (whose width is its meshes' play referred to the
+/// joint). Lost motion at ±3 % includes the elastic part for both drives: reported, not
+/// judged.
+pub const LOCKED_BACKLASH_BOUND: f64 = 0.1;
+
+/// The RBR drive's locked-input backlash over the conventional drive's, the largest over
+/// the joints: at most `bound` (default [`LOCKED_BACKLASH_BOUND`]). Not applicable where
+/// the conventional drive shows no play (nothing to remove).
+pub fn locked_backlash(l: &LostMotion, bound: f64) -> Verdict {
+    let ratio =
+        |j: &JointLostMotion| j.rbr.locked.backlash_arcmin / j.conventional.locked.backlash_arcmin;
+    let per_joint = l
+        .joints
+        .iter()
+        .map(|j| {
+            format!(
+                "`{}` {:.4} against {:.4} arcmin (preload capacity {})",
+                j.joint,
+                j.rbr.locked.backlash_arcmin,
+                j.conventional.locked.backlash_arcmin,
+                match j.rbr.locked.preload_capacity {
+                    Some(c) => format!(
+                        "{:.3} N m, {:.0} % of T = {:.3} N m",
+                        c,
+                        100.0 * c / j.torque,
+                        j.torque
+                    ),
+                    None => "unbounded".into(),
+                }
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ");
+    let without_play = l
+        .joints
+        .iter()
+        .find(|j| j.conventional.locked.backlash_arcmin == 0.0);
+    // A ratio that is not a number fails (it is taken as infinite).
+    let figure = l
+        .joints
+        .iter()
+        .filter(|j| j.conventional.locked.backlash_arcmin > 0.0)
+        .map(|j| {
+            let r = ratio(j);
+            if r.is_nan() { f64::INFINITY } else { r }
+        })
+        .fold(0.0, f64::max);
+    let v = Verdict::new(
+        &LOCKED_BACKLASH,
+        true,
+        figure,
+        bound,
+        format!(
+            "largest RBR locked-input backlash (every rotor locked, the hysteresis curve's width at zero torque) over the conventional drive's, per joint: {per_joint}"
+        ),
+    );
+    match without_play {
+        Some(j) => v.not_applicable(format!(
+            "the conventional drive shows no play at joint `{}` (its locked-input backlash is 0 arcmin): there is no backlash to remove",
+            j.joint
+        )),
+        None => v,
+    }
 }
 
 /// Verdicts of the motor probes: structure matrix, accelerations, capacity.
