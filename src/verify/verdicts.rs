@@ -690,15 +690,17 @@ pub fn locked_backlash(l: &LostMotion, bound: f64) -> Verdict {
         })
         .collect::<Vec<_>>()
         .join("; ");
-    let without_play = l
-        .joints
-        .iter()
-        .find(|j| j.conventional.locked.backlash_arcmin == 0.0);
+    // Play is a width beyond the static solution's round-off, which is some 1e-10 of the
+    // curve's elastic deflections: a millionth of the lost motion at ±3 % of T.
+    let has_play = |j: &JointLostMotion| {
+        j.conventional.locked.backlash_arcmin > 1e-6 * j.conventional.locked.lost_motion_arcmin
+    };
+    let without_play = l.joints.iter().find(|j| !has_play(j));
     // A ratio that is not a number fails (it is taken as infinite).
     let figure = l
         .joints
         .iter()
-        .filter(|j| j.conventional.locked.backlash_arcmin > 0.0)
+        .filter(|j| has_play(j))
         .map(|j| {
             let r = ratio(j);
             if r.is_nan() { f64::INFINITY } else { r }
@@ -715,8 +717,8 @@ pub fn locked_backlash(l: &LostMotion, bound: f64) -> Verdict {
     );
     match without_play {
         Some(j) => v.not_applicable(format!(
-            "the conventional drive shows no play at joint `{}` (its locked-input backlash is 0 arcmin): there is no backlash to remove",
-            j.joint
+            "the conventional drive shows no play at joint `{}` (its locked-input backlash, {:.2e} arcmin, is round-off against its {:.3} arcmin of lost motion): there is no backlash to remove",
+            j.joint, j.conventional.locked.backlash_arcmin, j.conventional.locked.lost_motion_arcmin
         )),
         None => v,
     }
