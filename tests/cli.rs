@@ -910,11 +910,12 @@ fn a_bad_verify_policy_exits_2_naming_the_field_before_any_run() {
 fn a_verify_policy_chooses_what_gates_and_the_bounds() {
     // Without backlash the baseline cannot lose contact: it fails and the run exits 1 under
     // the default policy (`negative_controls_make_the_verdicts_fail`). Reported, it is shown
-    // failing and no longer gates; with no backlash to remove the backlash cost is not
-    // applicable, which would exit 3, so it is reported too, its bound set; fail-safe,
+    // failing and no longer gates; with no backlash to remove the backlash cost and the
+    // locked-input backlash are not applicable, which would exit 3, so they are reported
+    // too, the backlash cost's bound set; fail-safe,
     // which fails at its default bound here (the error is no longer backlash), holds at a
     // bound any finite figure meets: 1e6 x.
-    let loose = "[verify]\nreport = [\"baseline\", \"backlash-cost\"]\n\
+    let loose = "[verify]\nreport = [\"baseline\", \"backlash-cost\", \"locked-backlash\"]\n\
                  bound = { backlash-cost = \"50 %\", fail-safe = \"1e6 x\", structure-matrix = \"2 %\" }";
     let (_dir, path) = paper_urdf_model_with(loose);
     let path = path.to_str().unwrap();
@@ -938,6 +939,8 @@ fn a_verify_policy_chooses_what_gates_and_the_bounds() {
         (Some(0.5), &"not_applicable".into(), &false.into()),
         "{cost}"
     );
+    let locked = verdict(&list, "locked-input backlash");
+    assert_eq!(locked["state"], "not_applicable", "{locked}");
     let safe = verdict(&list, "fail-safe");
     assert_eq!(
         (safe["bound"].as_f64(), &safe["state"]),
@@ -951,7 +954,7 @@ fn a_verify_policy_chooses_what_gates_and_the_bounds() {
     for x in &list {
         assert_eq!(
             x["required"],
-            x["id"] != "baseline" && x["id"] != "backlash-cost",
+            !["baseline", "backlash-cost", "locked-backlash"].contains(&x["id"].as_str().unwrap()),
             "{x}"
         );
     }
