@@ -45,6 +45,8 @@ pub struct LockedDrive {
     /// The rotors' locked state: the start of the test.
     start: DVector<f64>,
     eps: f64,
+    /// The largest diagonal of the meshes' stiffness matrix over the free coordinates, N m/rad.
+    stiffest: f64,
     n: usize,
 }
 
@@ -117,6 +119,7 @@ impl LockedDrive {
             p: start.clone(),
             start,
             eps: PROXIMAL * stiffest,
+            stiffest,
             n,
         }
     }
@@ -140,6 +143,15 @@ impl LockedDrive {
                 let delta = g.dot(&self.p) - offset;
                 (delta, e.force(delta, 0.0))
             })
+            .collect()
+    }
+
+    /// Every mesh's load (displacement, force, flank, torques) at the present equilibrium.
+    pub fn mesh_loads(&self) -> Vec<crate::sim::drive::MeshLoad> {
+        self.mesh_states()
+            .iter()
+            .zip(&self.elements)
+            .map(|(&(delta, force), e)| e.load_with_force(delta, force))
             .collect()
     }
 
@@ -290,7 +302,7 @@ impl LockedDrive {
     }
 }
 
-/// Stiffness of the rotors' locks in [`dynamic_ramp`] relative to the stiffest coordinate's
+/// Stiffness of the rotors' locks in [`dynamic_ramp`] relative to the stiffest free coordinate's
 /// own (the largest diagonal of the meshes' stiffness matrix): a lock that gives way by a
 /// thousandth of what the meshes do.
 pub const LOCK_STIFFNESS: f64 = 1e3;
@@ -310,7 +322,7 @@ pub fn dynamic_ramp(
     let p0 = world::design_positions(mech);
     let mut w = world::World::new(mech, &mech.posture, nalgebra::Vector3::zeros(), p.dt, 1);
     w.displace(&(&locked.start - &p0));
-    let stiffness = LOCK_STIFFNESS * locked.eps / PROXIMAL;
+    let stiffness = LOCK_STIFFNESS * locked.stiffest;
     let rest: Vec<f64> = locked.rotors.iter().map(|&r| locked.start[r]).collect();
     w.hold_coordinates(&locked.rotors, &vec![stiffness; rest.len()], &rest);
     w.factor_mass();

@@ -15,7 +15,6 @@
 //! tested at the same T.
 
 use crate::logs::LogBook;
-use crate::sim::drive::MeshElement;
 use crate::sim::locked::{LockedDrive, NoEquilibrium};
 use crate::sim::{
     self, Allocation, Divergence, LoadCycle, LoadSequence, Prepared, RunStats, Sinusoid, Tracker,
@@ -369,13 +368,7 @@ fn locked_tests(
 ) -> Result<LockedCurves, NoEquilibrium> {
     let mech = &p.mech;
     let mut drive = LockedDrive::new(mech, allocation, &p.conditions);
-    let elements: Vec<MeshElement> =
-        sim::drive_train::DriveTrain::new(mech, &sim::world::design_positions(mech))
-            .expect("analysed train")
-            .elements()
-            .copied()
-            .collect();
-    let mut run = |observer: &mut dyn FnMut(&sim::Sample)| -> Result<LockedCurves, NoEquilibrium> {
+    let run = |observer: &mut dyn FnMut(&sim::Sample)| -> Result<LockedCurves, NoEquilibrium> {
         let mut out = LockedCurves {
             curves: Vec::new(),
             capacity: Vec::new(),
@@ -396,12 +389,7 @@ fn locked_tests(
                 load[j] = cycle.peak * LoadCycle::level(s);
                 drive.settle(&load, 1e-9 * cycle.peak)?;
                 angles.push(drive.joint_deflection(j));
-                let loads: Vec<_> = drive
-                    .mesh_states()
-                    .iter()
-                    .zip(&elements)
-                    .map(|(&(delta, force), e)| e.load_with_force(delta, force))
-                    .collect();
+                let loads = drive.mesh_loads();
                 let lock = drive.lock_torques();
                 let joint_load = load.rows(0, drive.dof()).into_owned();
                 observer(&sim::Sample {
@@ -420,10 +408,7 @@ fn locked_tests(
         }
         Ok(out)
     };
-    match logs {
-        Some(book) => book.run(name, mech, run),
-        None => run(&mut |_| {}),
-    }
+    super::scenarios::logged(logs, name, mech, run)
 }
 
 /// One drive's servo test: every joint's cycle in turn, the controller holding the design
@@ -437,7 +422,7 @@ fn servo_test(
 ) -> Result<(RunStats, Vec<Vec<(f64, f64)>>), Divergence> {
     let n = p.mech.arm.dof();
     let mut samples = vec![Vec::new(); n];
-    let mut run = |observer: &mut dyn FnMut(&sim::Sample)| {
+    let run = |observer: &mut dyn FnMut(&sim::Sample)| {
         let mut tracker =
             Tracker::new(p, Sinusoid::hold(n), allocation).with_load(sequence.clone());
         let stop = Divergence::recorded(tracker.run(sequence.duration(), &mut |s| {
@@ -451,10 +436,7 @@ fn servo_test(
         stats.stopped = stop.map(|d| d.to_string());
         Ok(stats)
     };
-    let stats = match logs {
-        Some(book) => book.run(name, &p.mech, run),
-        None => run(&mut |_| {}),
-    }?;
+    let stats = super::scenarios::logged(logs, name, &p.mech, run)?;
     Ok((stats, samples))
 }
 

@@ -179,7 +179,7 @@ fn bisect(ok: impl Fn(f64) -> bool) -> f64 {
 }
 
 /// Run `f` with an observer logging run `name` of `mech` into `logs`, if given.
-fn logged<T>(
+pub(super) fn logged<T>(
     logs: Option<&LogBook>,
     name: &str,
     mech: &Mechanism,
