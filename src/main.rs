@@ -443,11 +443,13 @@ fn run(command: Command) -> Result<(), Failure> {
                 mechanism
             };
             let mech = rbr::train::mechanism::load(&file)?;
+            let baseline = rbr::sim::Baseline::beside(&file, &mech)?;
             let faults = rbr::cli::inject::faults(&inject, mech.train.motors.len())?;
             let book = logs.book(&mech.name)?;
             let v = with_progress(|progress| {
                 rbr::verify::simulate(
                     &mech,
+                    &baseline,
                     scenario,
                     &faults,
                     &plant.plant(),

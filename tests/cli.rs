@@ -734,6 +734,61 @@ fn simulate_rejects_bad_mechanism_files_with_exit_2() {
         "--no-log",
     ]);
     assert_eq!(o.status.code(), Some(2));
+    // A `conventional.urdf` beside the mechanism that is not it with one line left out
+    // (here the RBR train itself, every line kept) is refused, naming that file.
+    std::fs::write(out.join("conventional.urdf"), &text).unwrap();
+    let o = rbr(&[
+        "simulate",
+        out.to_str().unwrap(),
+        "--scenario",
+        "accel",
+        "--no-log",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("conventional.urdf") && stderr(&o).contains("one line"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn simulate_judges_against_the_baseline_beside_the_mechanism() {
+    // `rbr design -o` writes the conventional baseline with its own match; `simulate`
+    // judges against it, and against the mechanism's own train with a line left out once
+    // it is gone: the conventional run then differs.
+    let dir = common::tempdir().unwrap();
+    let out = common::paper_mechanism(dir.path());
+    let run = || {
+        let o = rbr(&[
+            "simulate",
+            out.to_str().unwrap(),
+            "--scenario",
+            "conventional",
+            "--json",
+            "--no-log",
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        j["tracking"].clone()
+    };
+    let own = run();
+    assert!(
+        own["baseline_ratios"].as_str().unwrap().contains("conventional.urdf"),
+        "{}",
+        own["baseline_ratios"]
+    );
+    std::fs::remove_file(out.join("conventional.urdf")).unwrap();
+    let rbr_ratios = run();
+    assert_eq!(rbr_ratios["baseline_ratios"], "the RBR drive's ratios");
+    assert_eq!(own["removed_line"], rbr_ratios["removed_line"]);
+    let error = |t: &serde_json::Value| t["conventional"]["max_error"].as_f64().unwrap();
+    eprintln!(
+        "conventional largest error: own match {:.4e}, RBR ratios {:.4e} rad",
+        error(&own),
+        error(&rbr_ratios)
+    );
+    assert!((error(&own) - error(&rbr_ratios)).abs() > 1e-3 * error(&own));
 }
 
 #[test]

@@ -388,6 +388,7 @@ fn design_output_directory_is_complete_and_deterministic() {
         "design.json",
         "gear_match.json",
         "mechanism.urdf",
+        "conventional.urdf",
         "summary.txt",
     ] {
         let (x, y) = (
@@ -672,4 +673,92 @@ fn usable_capacity_of_a_flat_or_unmeasured_map_is_zero_or_nan() {
     let mut broken = DMatrix::identity(3, 4);
     broken[(1, 1)] = f64::NAN;
     assert!(inscribed_radius(&broken, &DVector::zeros(3)).is_nan());
+}
+
+/// The conventional baseline: the RBR train with one line left out, n two-way motors, its
+/// first-stage ratios from the same match as the RBR drive's (not the RBR drive's own).
+/// Its usable capacity against the closed form of an n x n drive (the box of motor torques
+/// maps onto a parallelepiped, whose facet k lies `(tau_k - |(G^-1 c)_k|) / |row k of G^-1|`
+/// from the origin); its ratios a local optimum of that capacity (no tuned line gains by
+/// 5 % either way); and what `rbr design -o` writes as `conventional.urdf`.
+#[test]
+fn the_conventional_baseline_has_its_own_inertia_match() {
+    use rbr::train::matching;
+    for name in ["chen-yao-3dof", "planar-2dof", "ur5e-3dof"] {
+        let (model, _, rbr_mech) = mechanism_of(name);
+        let rotor_only = rbr::design::design(&model).unwrap();
+        let b = rbr::sim::Baseline::of_design(&model, &rotor_only, &rbr_mech).unwrap();
+        let m = b.matched.clone().expect("the shipped models use the gear-aware match");
+        let n = rbr_mech.arm.dof();
+        assert_eq!(b.removed_line, rbr::sim::conventional(&rbr_mech).1);
+        assert_eq!(b.mech.train.motors.len(), n);
+        assert!(b.mech.train.gears.iter().all(|g| g.line != b.removed_line));
+        assert!(!b.is_rbr_without_line(&rbr::sim::Prepared::new(
+            &rbr_mech,
+            &rbr::sim::Conditions::default()
+        )));
+        // The closed form of the two-way usable capacity.
+        let q = &b.mech.posture;
+        let a = train::structure_matrix(&b.mech.arm, q, &b.mech.train).unwrap();
+        let m_tot = train::total_inertia(&b.mech.arm, q, &b.mech.train).unwrap();
+        let g = m_tot.clone().lu().solve(&a).unwrap();
+        let gravity = mechanism::gravity_torques(&b.mech, q, &mechanism::standard_gravity());
+        let c = m_tot.lu().solve(&gravity).unwrap();
+        let g_inv = g.clone().try_inverse().unwrap();
+        let t = &g_inv * &c;
+        let closed = (0..n)
+            .map(|k| {
+                (b.mech.train.motors[k].torque_max - t[k].abs()) / g_inv.row(k).norm()
+            })
+            .fold(f64::INFINITY, f64::min);
+        let usable = matching::usable_two_way(&b.mech, &g);
+        eprintln!(
+            "{name}: line {} out, scales {:?}, usable {usable:.4} (closed form {closed:.4}), rotor-only {:.4} rad/s^2",
+            b.removed_line, m.line_scales, m.rotor_match_usable
+        );
+        assert!((usable - closed).abs() <= 1e-9 * closed.abs(), "{usable} vs {closed}");
+        assert!((m.usable - usable).abs() <= 1e-12 * usable.abs());
+        assert!(m.usable >= m.rotor_match_usable);
+        // A local optimum of the match's objective.
+        let scales_of = |line: usize, factor: f64| -> Vec<f64> {
+            let mut s = vec![1.0; rotor_only.outer.len()];
+            for (l, x) in m.lines.iter().zip(&m.line_scales) {
+                s[l - 1] = *x;
+            }
+            s[line - 1] *= factor;
+            s
+        };
+        for &line in &m.lines {
+            for factor in [0.95, 1.05] {
+                let d = matching::rescaled_design(&rotor_only, &scales_of(line, factor));
+                let Ok(mut moved) = Mechanism::from_design(&model, &d) else {
+                    continue;
+                };
+                moved.train = moved.train.without_line(b.removed_line);
+                let u = matching::usable_two_way(&moved, &matching::capacity_map(&moved));
+                assert!(
+                    u <= m.usable * (1.0 + matching::TOLERANCE),
+                    "{name}: line {line} x{factor} gains: {u} against {}",
+                    m.usable
+                );
+            }
+        }
+    }
+    // `rbr design -o` writes the same baseline beside the mechanism, and `Baseline::beside`
+    // reads it back.
+    let dir = common::tempdir().unwrap();
+    let out = common::paper_mechanism(dir.path());
+    let file = out.join("mechanism.urdf");
+    let rbr_mech = mechanism::load(&file).unwrap();
+    let read = rbr::sim::Baseline::beside(&file, &rbr_mech).unwrap();
+    let (model, _, laid_out) = mechanism_of("chen-yao-3dof");
+    let rotor_only = rbr::design::design(&model).unwrap();
+    let b = rbr::sim::Baseline::of_design(&model, &rotor_only, &laid_out).unwrap();
+    assert_eq!(read.removed_line, b.removed_line);
+    assert_eq!(read.mech.to_urdf(), b.mech.to_urdf());
+    assert!(read.ratios.contains("conventional.urdf"), "{}", read.ratios);
+    // Without the file: the mechanism's own train with the line left out.
+    std::fs::remove_file(out.join("conventional.urdf")).unwrap();
+    let own = rbr::sim::Baseline::beside(&file, &rbr_mech).unwrap();
+    assert_eq!(own.mech.train, rbr_mech.train.without_line(own.removed_line));
 }

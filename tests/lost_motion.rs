@@ -112,9 +112,13 @@ fn the_conventional_locked_backlash_is_its_meshes_play_and_the_rbr_drive_has_non
         String::from_utf8_lossy(&o.stderr)
     );
     let j = json(&o);
-    let mech = rbr::train::mechanism::load(&out.join("mechanism.urdf")).unwrap();
-    let (conventional, removed) = rbr::sim::conventional(&mech);
-    assert_eq!(j["lost_motion"]["removed_line"], removed);
+    // The conventional drive is the baseline `rbr design -o` wrote beside the mechanism.
+    let file = out.join("mechanism.urdf");
+    let mech = rbr::train::mechanism::load(&file).unwrap();
+    let baseline = rbr::sim::Baseline::beside(&file, &mech).unwrap();
+    let conventional = baseline.mech;
+    assert_eq!(j["lost_motion"]["removed_line"], baseline.removed_line);
+    assert_eq!(baseline.removed_line, rbr::sim::conventional(&mech).1);
     let joints = j["lost_motion"]["joints"].as_array().unwrap();
     assert_eq!(joints.len(), mech.arm.dof());
     for (k, joint) in joints.iter().enumerate() {

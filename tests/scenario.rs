@@ -104,7 +104,8 @@ fn reversal_is_backlash_free_and_the_conventional_baseline_is_not() {
     for name in ["chen-yao-3dof", "planar-2dof"] {
         let mech = mechanism(name);
         let p = Prepared::new(&mech, &Conditions::default());
-        let t = verify::tracking(&p, false, true, &no_progress, None).unwrap();
+        let baseline = rbr::sim::Baseline::at_rbr_ratios(&mech);
+        let t = verify::tracking(&p, false, Some(&baseline), &no_progress, None).unwrap();
         let r = &t.reversal;
         eprintln!(
             "{name}: reversals {:?}, peak {:.3}, error {:.3e}; conventional losses {:?}, error {:.3e}",
@@ -305,8 +306,11 @@ fn an_injected_backlash_scale_reaches_the_conventional_drive_once() {
         m.backlash *= 2.0;
     }
     let by_hand = Prepared::new(&doubled, &Conditions::default());
-    let run = |p: &Prepared| verify::tracking(p, false, true, &no_progress, None).unwrap();
-    let (a, b) = (run(&injected), run(&by_hand));
+    let run = |p: &Prepared, m: &rbr::train::mechanism::Mechanism| {
+        let baseline = rbr::sim::Baseline::at_rbr_ratios(m);
+        verify::tracking(p, false, Some(&baseline), &no_progress, None).unwrap()
+    };
+    let (a, b) = (run(&injected, &mech), run(&by_hand, &doubled));
     let (ca, cb) = (a.conventional.unwrap(), b.conventional.unwrap());
     eprintln!(
         "conventional largest error: injected {:.6e}, by hand {:.6e} rad",

@@ -352,6 +352,7 @@ fn a_stopped_run_fails_the_verification_whatever_the_policy_reports() {
     let mech = common::mechanism("chen-yao-3dof");
     let mut v = rbr::verify::simulate(
         &mech,
+        &rbr::sim::Baseline::at_rbr_ratios(&mech),
         rbr::verify::Scenario::Reversal,
         &rbr::sim::Faults::default(),
         &rbr::sim::Plant::ideal(),

@@ -19,7 +19,8 @@ pub struct Written {
 
 /// Apply the gear-aware match the model asks for, lay out the mechanism and write
 /// `design.json` (the paper's rotor-only match), `gear_match.json` (when matched),
-/// `mechanism.urdf` (the matched train) and `summary.txt` into `dir`. The files are written into a fresh sibling directory that then
+/// `mechanism.urdf` (the matched train), `conventional.urdf` (its conventional baseline,
+/// [`Baseline::of_design`](crate::sim::Baseline::of_design)) and `summary.txt` into `dir`. The files are written into a fresh sibling directory that then
 /// replaces `dir`, so a failure leaves no partial output. An existing `dir` is replaced
 /// only if it is empty or holds a previous rbr output (a `mechanism.urdf`).
 pub fn write_design(dir: &Path, model: &Model, rotor_match: &Design) -> Result<Written> {
@@ -47,6 +48,8 @@ pub fn write_design(dir: &Path, model: &Model, rotor_match: &Design) -> Result<W
         tail += &report::gear_match(gm);
         tail += "\n";
     }
+    let baseline = crate::sim::Baseline::of_design(model, rotor_match, &mech)?;
+    tail += &report::baseline(&baseline);
     tail += &report::gear_train(&mech, &checks);
     let summary = format!("{}\n{}", report::design(rotor_match), tail);
     let mut files = vec![("design.json", pretty_json(rotor_match))];
@@ -54,6 +57,7 @@ pub fn write_design(dir: &Path, model: &Model, rotor_match: &Design) -> Result<W
         files.push(("gear_match.json", pretty_json(gm)));
     }
     files.push(("mechanism.urdf", mech.to_urdf()));
+    files.push((crate::sim::CONVENTIONAL_FILE, baseline.mech.to_urdf()));
     files.push(("summary.txt", summary));
     let io = |e: std::io::Error, p: &Path| {
         InputError::new(format!("cannot write: {e}"))

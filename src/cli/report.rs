@@ -348,6 +348,49 @@ pub fn gear_match(gm: &crate::train::matching::GearMatch) -> String {
     s
 }
 
+/// The conventional baseline: the line it leaves out and where its ratios come from.
+pub fn baseline(b: &crate::sim::Baseline) -> String {
+    baseline_line(b.removed_line, b.matched.as_ref(), &b.ratios)
+}
+
+/// [`baseline`] from the line left out, the baseline's own match (if any) and where its
+/// ratios come from.
+fn baseline_line(
+    removed_line: usize,
+    matched: Option<&crate::train::matching::BaselineMatch>,
+    ratios: &str,
+) -> String {
+    use crate::train::matching::usable_text;
+    let head = format!("Conventional baseline: line {removed_line} left out, n two-way motors");
+    match matched {
+        Some(m) => format!(
+            "{head}; its own inertia match ({} sweeps, {}): x[{}] on lines {} of the \
+             rotor-only ratios: capacity {:.1} rad/s^2 per N m, usable {} (every motor within \
+             +-its limit, gravity held; at the rotor-only ratios {})\n",
+            m.sweeps,
+            if m.converged {
+                "until no line gained"
+            } else {
+                "stopped at the most allowed, still gaining"
+            },
+            m.line_scales
+                .iter()
+                .map(|x| format!("{x:.4}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            m.lines
+                .iter()
+                .map(|l| l.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            m.capacity,
+            usable_text(m.usable),
+            usable_text(m.rotor_match_usable),
+        ),
+        None => format!("{head}, at {ratios}\n"),
+    }
+}
+
 /// The gear-train part of the summary: gears, meshes, the graph-derived structure matrix
 /// against the design, and the secondary links' inertia.
 pub fn gear_train(
@@ -740,6 +783,9 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         s += "\n";
         s += gear_match(gm).lines().next().unwrap_or_default();
         s += "\n";
+    }
+    if let Some(t) = &v.tracking {
+        s += &baseline_line(t.removed_line, v.baseline_match.as_ref(), &t.baseline_ratios);
     }
     let count = |st| v.verdicts.iter().filter(|x| x.state == st).count();
     let reported_failing = v

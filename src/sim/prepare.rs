@@ -283,6 +283,118 @@ impl Prepared {
     }
 }
 
+/// The file `rbr design -o` writes the conventional baseline to, beside `mechanism.urdf`.
+pub const CONVENTIONAL_FILE: &str = "conventional.urdf";
+
+/// The conventional drive an RBR drive is judged against: the same arm and train with one
+/// transmission line left out and n two-way motors; laid out from a model it has its own
+/// inertia-matched first-stage ratios ([`baseline_match`]), read from a mechanism file
+/// alone those of the file beside it (`conventional.urdf`) or else the RBR drive's.
+///
+/// [`baseline_match`]: crate::train::matching::baseline_match
+#[derive(Clone, Debug)]
+pub struct Baseline {
+    /// The conventional mechanism as designed (faults not applied).
+    pub mech: Mechanism,
+    /// The RBR train's line left out (1-based).
+    pub removed_line: usize,
+    /// Its own match; None where it keeps the ratios it was read with.
+    pub matched: Option<crate::train::matching::BaselineMatch>,
+    /// Where its first-stage ratios come from, in words.
+    pub ratios: String,
+}
+
+impl Baseline {
+    /// The baseline of the designed RBR mechanism `mech` at its own ratios ([`conventional`]).
+    pub fn at_rbr_ratios(mech: &Mechanism) -> Baseline {
+        let (mech, removed_line) = conventional(mech);
+        Baseline {
+            mech,
+            removed_line,
+            matched: None,
+            ratios: "the RBR drive's ratios".into(),
+        }
+    }
+
+    /// The baseline of the RBR mechanism `rbr` laid out from `model`'s rotor-only design
+    /// `rotor_only`: with the gear-aware match the model asks for, its own
+    /// ([`baseline_match`]); without it, the rotor-only ratios as the RBR drive's. The line
+    /// left out is [`conventional`]'s.
+    ///
+    /// [`baseline_match`]: crate::train::matching::baseline_match
+    pub fn of_design(
+        model: &crate::model::Model,
+        rotor_only: &crate::design::Design,
+        rbr: &Mechanism,
+    ) -> crate::error::Result<Baseline> {
+        if !model.gear_match {
+            return Ok(Baseline::at_rbr_ratios(rbr));
+        }
+        let removed_line = conventional(rbr).1;
+        let (mech, m) = crate::train::matching::baseline_match(model, rotor_only, removed_line)?;
+        Ok(Baseline {
+            mech,
+            removed_line,
+            matched: Some(m),
+            ratios: "its own inertia match".into(),
+        })
+    }
+
+    /// The baseline of the mechanism read from `file`: `conventional.urdf` beside it (as
+    /// `rbr design -o` writes it, with the baseline's own match) if there is one, else the
+    /// mechanism's own train with a line left out ([`Baseline::at_rbr_ratios`]). An error
+    /// names the file where it is not `rbr` with one line left out.
+    pub fn beside(file: &std::path::Path, rbr: &Mechanism) -> crate::error::Result<Baseline> {
+        let path = file.with_file_name(CONVENTIONAL_FILE);
+        if !path.exists() {
+            return Ok(Baseline::at_rbr_ratios(rbr));
+        }
+        let mech = crate::train::mechanism::load(&path)?;
+        let lines = |m: &Mechanism| m.train.motors.iter().map(|x| x.line).collect::<Vec<_>>();
+        let (ours, theirs) = (lines(rbr), lines(&mech));
+        let missing: Vec<usize> = ours.iter().copied().filter(|l| !theirs.contains(l)).collect();
+        let fits = mech.arm == rbr.arm
+            && mech.posture == rbr.posture
+            && missing.len() == 1
+            && theirs.iter().all(|l| ours.contains(l))
+            && theirs.len() == rbr.arm.dof();
+        if !fits {
+            return Err(crate::error::InputError::new(format!(
+                "is not the conventional drive of {}: it must hold the same arm and posture and every transmission line of it but one",
+                file.display()
+            ))
+            .in_file(&path)
+            .fix("write both files with one `rbr design -o DIR`, or remove it to judge against the mechanism's own train with a line left out"));
+        }
+        Ok(Baseline {
+            mech,
+            removed_line: missing[0],
+            matched: None,
+            ratios: format!("the ratios of {}", path.display()),
+        })
+    }
+
+    /// The motor of `rbr` (index) whose line the baseline leaves out.
+    pub fn removed_motor(&self, rbr: &Mechanism) -> usize {
+        rbr.train
+            .motors
+            .iter()
+            .position(|m| m.line == self.removed_line)
+            .expect("the removed line has a motor")
+    }
+
+    /// The baseline prepared with the faults and time step of the RBR drive `rbr`.
+    pub fn prepared(&self, rbr: &Prepared) -> Prepared {
+        Prepared::like(&self.mech, rbr)
+    }
+
+    /// Whether the baseline is the RBR drive `rbr` with its line left out at the RBR
+    /// drive's ratios: then its run is also the bound of that motor's failure.
+    pub fn is_rbr_without_line(&self, rbr: &Prepared) -> bool {
+        self.prepared(rbr).mech.train == rbr.mech.train.without_line(self.removed_line)
+    }
+}
+
 /// The conventional baseline of an RBR mechanism: the same arm and gear train with one
 /// transmission line removed, the one whose removal leaves the best-conditioned n x n
 /// structure matrix (largest smallest-to-largest singular value ratio). Returns the

@@ -335,22 +335,36 @@ pub fn golden_section(f: &dyn Fn(f64) -> f64, mut lo: f64, mut hi: f64, tol: f64
     if f1 >= f2 { (x1, f1) } else { (x2, f2) }
 }
 
-/// Find the first-stage ratios that maximize the laid-out train's usable capacity: one
-/// common scale s over a geometric grid on [`SCALE_RANGE`] refined by golden-section
-/// search, then each line's ratio alone over [`LINE_RANGE`] the same way, sweeping the
-/// lines until none gains (at most [`LINE_SWEEPS_PER_LINE`] sweeps per line). Every point is a train laid
-/// out anew. Returns the scaled design and what was found. An error only if the
-/// rotor-only match itself cannot be laid out.
-pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
-    let rotor = Mechanism::from_design(model, d)?;
-    let (rotor_match_capacity, rotor_match_usable) = capacities(&rotor);
-    let lines = d.outer.len();
+/// What the match's search found: the line scales and the best objective.
+struct Search {
+    /// Common scale of the first step (1 where it did not gain over the start).
+    scale: f64,
+    /// Each line's factor on its rotor-only first-stage ratio.
+    scales: Vec<f64>,
+    /// The objective's coarse grid: (s, capacity, usable) for every scale laid out.
+    samples: Vec<(f64, f64, f64)>,
+    sweeps: usize,
+    converged: bool,
+}
+
+/// The search of the match: one common scale s on every line's first-stage ratio over a
+/// geometric grid on [`SCALE_RANGE`] refined by golden-section search, kept only if it
+/// beats `start` (the objective at s = 1); then each line of `tuned` alone over
+/// [`LINE_RANGE`] the same way, sweeping the lines until none gains (at most
+/// [`LINE_SWEEPS_PER_LINE`] sweeps per tuned line). `objective(scales)` is (capacity,
+/// usable capacity) of the train laid out at those scales, None where it cannot be.
+fn search(
+    lines: usize,
+    tuned: &[usize],
+    start: f64,
+    objective: &(dyn Fn(&[f64]) -> Option<(f64, f64)> + Sync),
+) -> Search {
     let bounds = (SCALE_RANGE.0.ln(), SCALE_RANGE.1.ln());
     let mut grid = vec![bounds.0];
     while grid.last().expect("non-empty") + GRID_STEP.ln() <= bounds.1 + 1e-12 {
         grid.push(grid.last().expect("non-empty") + GRID_STEP.ln());
     }
-    let common = |ln_s: f64| rescaled_capacity(model, d, &vec![ln_s.exp(); lines]);
+    let common = |ln_s: f64| objective(&vec![ln_s.exp(); lines]);
     let ((ln_s, mut best), values) = maximize(&common, &grid, bounds);
     let samples: Vec<(f64, f64, f64)> = grid
         .iter()
@@ -358,10 +372,10 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
         .filter_map(|(x, v)| v.map(|(c, u)| (x.exp(), c, u)))
         .collect();
     let mut scales = vec![1.0; lines];
-    if best > rotor_match_usable {
+    if best > start {
         scales.fill(ln_s.exp());
     } else {
-        best = rotor_match_usable;
+        best = start;
     }
     let scale = scales[0];
     let line_grid: Vec<f64> = (0..LINE_GRID)
@@ -370,22 +384,23 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
                 + (LINE_RANGE.1 / LINE_RANGE.0).ln() * i as f64 / (LINE_GRID - 1) as f64
         })
         .collect();
-    // Each sweep finds every line's best move from the same ratios, the lines in
+    // Each sweep finds every tuned line's best move from the same ratios, the lines in
     // parallel; then takes all the gaining moves together if that gains most, else the
     // best one alone.
     let (mut sweeps, mut converged) = (0, false);
-    while sweeps < LINE_SWEEPS_PER_LINE * lines {
+    while sweeps < LINE_SWEEPS_PER_LINE * tuned.len() {
         sweeps += 1;
         let base = &scales;
         let moves: Vec<(f64, f64)> = crate::parallel(
-            (0..lines)
-                .map(|k| {
+            tuned
+                .iter()
+                .map(|&k| {
                     let line_grid = &line_grid;
                     move || {
                         let line = |ln_f: f64| {
                             let mut s = base.clone();
                             s[k] *= ln_f.exp();
-                            rescaled_capacity(model, d, &s)
+                            objective(&s)
                         };
                         maximize(&line, line_grid, (line_grid[0], line_grid[LINE_GRID - 1])).0
                     }
@@ -393,8 +408,8 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
                 .collect(),
         );
         // A line moves only for a gain above the search's resolution.
-        let gaining: Vec<usize> = (0..lines)
-            .filter(|&k| moves[k].1 > best + TOLERANCE * best.abs())
+        let gaining: Vec<usize> = (0..tuned.len())
+            .filter(|&i| moves[i].1 > best + TOLERANCE * best.abs())
             .collect();
         let Some(&top) = gaining
             .iter()
@@ -404,18 +419,40 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
             break;
         };
         let mut together = scales.clone();
-        for &k in &gaining {
-            together[k] *= moves[k].0.exp();
+        for &i in &gaining {
+            together[tuned[i]] *= moves[i].0.exp();
         }
-        let combined = rescaled_capacity(model, d, &together).map_or(f64::NEG_INFINITY, |(_, u)| u);
+        let combined = objective(&together).map_or(f64::NEG_INFINITY, |(_, u)| u);
         if gaining.len() > 1 && combined > moves[top].1 {
             scales = together;
             best = combined;
         } else {
-            scales[top] *= moves[top].0.exp();
+            scales[tuned[top]] *= moves[top].0.exp();
             best = moves[top].1;
         }
     }
+    Search {
+        scale,
+        scales,
+        samples,
+        sweeps,
+        converged,
+    }
+}
+
+/// Find the first-stage ratios that maximize the laid-out train's usable capacity
+/// ([`search`] over every line, each point a train laid out anew). Returns the scaled
+/// design and what was found. An error only if the rotor-only match itself cannot be laid
+/// out.
+pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
+    let rotor = Mechanism::from_design(model, d)?;
+    let (rotor_match_capacity, rotor_match_usable) = capacities(&rotor);
+    let lines = d.outer.len();
+    let all: Vec<usize> = (0..lines).collect();
+    let found = search(lines, &all, rotor_match_usable, &|s| {
+        rescaled_capacity(model, d, s)
+    });
+    let scales = found.scales;
     let scaled = rescaled_design(d, &scales);
     let mech = Mechanism::from_design(model, &scaled)?;
     let q = &mech.posture;
@@ -423,7 +460,7 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
     let m_tot = train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
     let (capacity, usable) = capacities(&mech);
     let gm = GearMatch {
-        scale,
+        scale: found.scale,
         line_scales: scales,
         capacity,
         usable,
@@ -433,11 +470,94 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
         structure_matrix: scaled.structure_matrix.clone(),
         train_structure_matrix: design::rows(&a),
         total_inertia: design::rows(&m_tot),
-        samples,
-        sweeps,
-        converged,
+        samples: found.samples,
+        sweeps: found.sweeps,
+        converged: found.converged,
     };
     Ok((scaled, gm))
+}
+
+/// The conventional baseline's own match: the same arm and train with `removed_line`
+/// (1-based) left out, its n two-way motors ([`usable_two_way`]), and the first-stage
+/// ratios of the n lines that remain chosen by the same [`search`] from the same
+/// rotor-only design `d` (not the RBR drive's matched ratios). Returns the laid-out
+/// baseline and what was found.
+pub fn baseline_match(
+    model: &Model,
+    d: &Design,
+    removed_line: usize,
+) -> Result<(Mechanism, BaselineMatch)> {
+    let lines = d.outer.len();
+    let laid_out = |scales: &[f64]| -> Result<Mechanism> {
+        let mut m = Mechanism::from_design(model, &rescaled_design(d, scales))?;
+        m.train = m.train.without_line(removed_line);
+        Ok(m)
+    };
+    let two_way = |m: &Mechanism| {
+        let g = capacity_map(m);
+        (g.singular_values().min(), usable_two_way(m, &g))
+    };
+    let start = two_way(&laid_out(&vec![1.0; lines])?).1;
+    let tuned: Vec<usize> = (0..lines).filter(|&k| k + 1 != removed_line).collect();
+    let found = search(lines, &tuned, start, &|s| {
+        laid_out(s).ok().map(|m| two_way(&m))
+    });
+    let mech = laid_out(&found.scales)?;
+    let (capacity, usable) = two_way(&mech);
+    let m = BaselineMatch {
+        removed_line,
+        line_scales: tuned.iter().map(|&k| found.scales[k]).collect(),
+        lines: tuned.iter().map(|&k| k + 1).collect(),
+        capacity,
+        usable,
+        rotor_match_usable: start,
+        sweeps: found.sweeps,
+        converged: found.converged,
+    };
+    Ok((mech, m))
+}
+
+/// What the conventional baseline's own match found.
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
+pub struct BaselineMatch {
+    /// The RBR train's line left out (1-based).
+    pub removed_line: usize,
+    /// The lines that remain (1-based), in order.
+    pub lines: Vec<usize>,
+    /// Each remaining line's factor on its rotor-only first-stage ratio.
+    pub line_scales: Vec<f64>,
+    /// Capacity of the laid-out baseline, rad/s^2 per N m.
+    pub capacity: f64,
+    /// Its usable capacity with two-way motors ([`usable_two_way`]), rad/s^2.
+    pub usable: f64,
+    /// The same at the rotor-only ratios, rad/s^2.
+    pub rotor_match_usable: f64,
+    /// Sweeps over the lines, and whether the last gained nothing.
+    pub sweeps: usize,
+    pub converged: bool,
+}
+
+/// Usable capacity of a conventional drive (n two-way motors, each within +-its limit)
+/// for the acceleration map `g` (rad/s^2 per N m): the largest joint acceleration it
+/// reaches in every direction from rest at the design posture, gravity held, rad/s^2 —
+/// [`usable`] with the motors' box `[-limit, limit]` instead of `[preload, limit]`.
+pub fn usable_two_way(mech: &Mechanism, g: &DMatrix<f64>) -> f64 {
+    let q = &mech.posture;
+    let m_tot = train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
+    let gravity = crate::train::mechanism::gravity_torques(
+        mech,
+        q,
+        &crate::train::mechanism::standard_gravity(),
+    );
+    let centre = m_tot
+        .lu()
+        .solve(&gravity)
+        .expect("M_tot is positive definite");
+    let mut generators = g.clone();
+    for (k, m) in mech.train.motors.iter().enumerate() {
+        generators.column_mut(k).scale_mut(m.torque_max);
+    }
+    inscribed_radius(&generators, &centre)
 }
 
 /// The design a model's mechanism is built from: the gear-aware match of `d` when the

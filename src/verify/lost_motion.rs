@@ -152,17 +152,19 @@ fn servo_quarter(p: &Prepared) -> f64 {
     SERVO_SETTLING_TIMES * sim::settling_time(p.conditions.bandwidth)
 }
 
-/// Run the scenario on a prepared RBR mechanism; the servo runs (and the locked curves,
-/// each level a sample at the servo cycle's pace) are logged.
+/// Run the scenario on a prepared RBR mechanism against its conventional `baseline`; the
+/// servo runs (and the locked curves, each level a sample at the servo cycle's pace) are
+/// logged.
 pub fn lost_motion(
     p: &Prepared,
+    baseline: &sim::Baseline,
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<LostMotion, Divergence> {
     let mech = &p.mech;
     let n = mech.arm.dof();
-    let (conv_mech, removed_line) = sim::conventional(mech);
-    let pc = p.derived(conv_mech);
+    let removed_line = baseline.removed_line;
+    let pc = baseline.prepared(p);
     let torque: Vec<f64> = (0..n).map(|j| rated_torque(p, j)).collect();
     let quarter = servo_quarter(p);
     let sequence = LoadSequence {

@@ -27,7 +27,7 @@ mod verdicts;
 
 use crate::design::Design;
 use crate::logs::LogBook;
-use crate::sim::{self, Conditions, Divergence, Prepared, RunStats};
+use crate::sim::{self, Baseline, Conditions, Divergence, Prepared, RunStats};
 use crate::train;
 use crate::train::mechanism::Mechanism;
 pub use explain::{Ablation, Explanation, LIGHTER, STIFFER};
@@ -136,6 +136,12 @@ pub struct Verification {
     pub plant: sim::Plant,
     /// The gear-aware match the verified design came from (None: the rotor-only match).
     pub gear_match: Option<crate::train::matching::GearMatch>,
+    /// The conventional baseline's own match ([`baseline_match`]; None where it keeps the
+    /// ratios it was read with: the RBR drive's, those of a `conventional.urdf` beside the
+    /// mechanism file, or the rotor-only ones of a model without the gear-aware match).
+    ///
+    /// [`baseline_match`]: crate::train::matching::baseline_match
+    pub baseline_match: Option<crate::train::matching::BaselineMatch>,
     /// The verdicts.
     pub verdicts: Vec<Verdict>,
     /// Wall time, s.
@@ -232,6 +238,9 @@ pub fn verify(
     progress(&describe(&p));
     let mut v = Verification::new(&p);
     v.gear_match = gear_match;
+    progress("the conventional baseline's own inertia match");
+    let baseline = Baseline::of_design(model, rotor_only, &mech).map_err(VerifyError::Input)?;
+    v.baseline_match = baseline.matched.clone();
     let plan = reversal_plan(&p);
     // Every run's steps, for the progress bar: the tracking runs, the free and held probes
     // per motor, and the capacity alternatives' free probes (their count as `alternatives`
@@ -240,18 +249,18 @@ pub fn verify(
     let free_probe = sim::probe_steps(&p, None);
     let alternatives_count = f64::from(u8::from(v.gear_match.is_some())) + 2.0 * motors + 1.0;
     sim::progress::plan_up_front(
-        tracking_steps(&p, plan.duration, true, true)
+        tracking_steps(&p, plan.duration, true, Some(&baseline))
             + lost_motion_steps(&p)
             + motors * (free_probe + sim::probe_steps(&p, Some(&sim::Hold::new(&p))))
             + alternatives_count * motors * free_probe,
     );
-    let t = tracking_on(&p, plan, true, true, progress, logs)?;
+    let t = tracking_on(&p, plan, true, Some(&baseline), progress, logs)?;
     v.reversal = Some(t.plan.clone());
     v.tracking = Some(t);
     progress("accel and structure probes");
     v.accel = Some(accel(&p, logs)?);
     v.structure = Some(structure(&p, &design.a(), logs)?);
-    v.lost_motion = Some(lost_motion(&p, progress, logs)?);
+    v.lost_motion = Some(lost_motion(&p, &baseline, progress, logs)?);
     v.alternatives = Some(alternatives(
         model,
         rotor_only,
@@ -450,10 +459,12 @@ fn alternatives(
 }
 
 /// Run one named scenario on a mechanism (as read from its URDF) and judge what it can
-/// show. `structure` compares with the train's own structure matrix (the file carries no
-/// design); `failure` also runs `conventional` for its bound.
+/// show, against the conventional `baseline`. `structure` compares with the train's own
+/// structure matrix (the file carries no design); `failure` also runs `conventional` for
+/// its bound.
 pub fn simulate(
     mech: &Mechanism,
+    baseline: &Baseline,
     scenario: Scenario,
     faults: &sim::Faults,
     plant: &sim::Plant,
@@ -472,15 +483,24 @@ pub fn simulate(
     );
     progress(&describe(&p));
     let mut v = Verification::new(&p);
-    let run = |failures, baseline| {
-        tracking(&p, failures, baseline, progress, logs).map(|t| (Some(t.plan.clone()), Some(t)))
+    let run = |failures, with_baseline: bool| {
+        tracking(
+            &p,
+            failures,
+            with_baseline.then_some(baseline),
+            progress,
+            logs,
+        )
+        .map(|t| (Some(t.plan.clone()), Some(t)))
     };
     match scenario {
         Scenario::Reversal => (v.reversal, v.tracking) = run(false, false)?,
         Scenario::Failure => (v.reversal, v.tracking) = run(true, true)?,
         Scenario::Conventional => (v.reversal, v.tracking) = run(false, true)?,
         Scenario::Accel => v.accel = Some(accel(&p, logs)?),
-        Scenario::LostMotion => v.lost_motion = Some(lost_motion(&p, progress, logs)?),
+        Scenario::LostMotion => {
+            v.lost_motion = Some(lost_motion(&p, baseline, progress, logs)?)
+        }
         Scenario::Structure => {
             let a = train::structure_matrix(&mech.arm, &mech.posture, &mech.train)
                 .expect("analysed train");
@@ -544,6 +564,7 @@ impl Verification {
             bandwidth: p.conditions.bandwidth,
             backlash,
             tracking: None,
+            baseline_match: None,
             accel: None,
             structure: None,
             alternatives: None,

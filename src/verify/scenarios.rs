@@ -7,7 +7,7 @@ use crate::design::rows;
 use crate::logs::LogBook;
 use crate::parallel;
 use crate::sim::{
-    self, Allocation, Divergence, Prepared, RigidPreview, RunStats, Sinusoid, Tracker,
+    self, Allocation, Baseline, Divergence, Prepared, RigidPreview, RunStats, Sinusoid, Tracker,
 };
 use crate::train::mechanism::Mechanism;
 use nalgebra::{DMatrix, DVector};
@@ -213,6 +213,9 @@ pub struct Tracking {
     pub conventional_without_backlash: Option<RunStats>,
     /// Line removed for the conventional baseline (1-based).
     pub removed_line: usize,
+    /// Where the baseline's first-stage ratios come from, in words (its own inertia match,
+    /// the RBR drive's ratios, or those of a `conventional.urdf`).
+    pub baseline_ratios: String,
     /// Mesh names of the RBR train.
     pub meshes: Vec<String>,
     /// Mesh names of the conventional train.
@@ -224,12 +227,12 @@ pub struct Tracking {
 }
 
 /// Run `reversal` (forking at half-way into every single-motor `failure` if `failures`,
-/// each judged against the conventional drive of the lines that remain) and, if
-/// `baseline`, `conventional`, on every core.
+/// each judged against the conventional drive of the lines that remain) and, with a
+/// `baseline`, `conventional` on it, on every core.
 pub fn tracking(
     p: &Prepared,
     failures: bool,
-    baseline: bool,
+    baseline: Option<&Baseline>,
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Tracking, Divergence> {
@@ -237,19 +240,26 @@ pub fn tracking(
 }
 
 /// Time steps of the runs [`tracking`] makes for a trajectory of `duration` (s): reversal,
-/// the baseline (with and without backlash), and for each motor its failure's second half and the conventional drive
-/// of the other lines (the baseline's own run reused for its motor).
-pub fn tracking_steps(p: &Prepared, duration: f64, failures: bool, baseline: bool) -> f64 {
+/// the baseline (with and without backlash), and for each motor its failure's second half
+/// and the conventional drive of the other lines (the baseline's own run reused for its
+/// motor where the baseline is that drive).
+pub fn tracking_steps(
+    p: &Prepared,
+    duration: f64,
+    failures: bool,
+    baseline: Option<&Baseline>,
+) -> f64 {
     let motors = p.mech.train.motors.len() as f64;
+    let reused = baseline.is_some_and(|b| b.is_rbr_without_line(p));
     let runs = 1.0
-        + f64::from(u8::from(baseline))
+        + f64::from(u8::from(baseline.is_some()))
             * if p.conditions.faults.has_backlash() {
                 2.0
             } else {
                 1.0
             }
         + if failures {
-            motors * 0.5 + (motors - 1.0)
+            motors * 0.5 + motors - f64::from(u8::from(reused))
         } else {
             0.0
         };
@@ -261,33 +271,41 @@ pub fn tracking_on(
     p: &Prepared,
     plan: ReversalPlan,
     failures: bool,
-    baseline: bool,
+    baseline: Option<&Baseline>,
     progress: &dyn Fn(&str),
     logs: Option<&LogBook>,
 ) -> Result<Tracking, Divergence> {
     let (traj, duration) = (plan.trajectory.clone(), plan.duration);
-    let (conv_mech, removed_line) = sim::conventional(&p.mech);
+    let at_rbr_ratios;
+    let conv = match baseline {
+        Some(b) => b,
+        None => {
+            at_rbr_ratios = Baseline::at_rbr_ratios(&p.mech);
+            &at_rbr_ratios
+        }
+    };
+    let (conv_mech, removed_line) = (&conv.mech, conv.removed_line);
     let motors = p.mech.train.motors.len();
-    let baseline_motor = p
-        .mech
-        .train
-        .motors
-        .iter()
-        .position(|m| m.line == removed_line)
-        .expect("the removed line has a motor");
+    let baseline_motor = conv.removed_motor(&p.mech);
+    // The baseline's run from half-way is also the bound of its motor's failure where the
+    // baseline is that drive (the RBR drive's ratios).
+    let reused = conv.is_rbr_without_line(p).then_some(baseline_motor);
     let half = duration / 2.0;
     let planned = tracking_steps(p, duration, failures, baseline);
     sim::progress::plan(planned);
     let taken_before = sim::progress::steps().0;
     progress(&format!(
         "reversal{}: {duration:.3} s simulated, dt {:.3e} s",
-        if baseline { " and conventional" } else { "" },
+        if baseline.is_some() {
+            " and conventional"
+        } else {
+            ""
+        },
         p.dt
     ));
-    // The conventional drive without motor k's line, its statistics over the whole run and
-    // from half-way (the failures' window); the baseline's run is logged.
-    let conventional_run = |k: usize, logs: Option<&LogBook>| {
-        let pc = p.derived(sim::without_motor(&p.mech, k));
+    // A conventional drive, its statistics over the whole run and from half-way (the
+    // failures' window); the baseline's run is logged.
+    let conventional_run = |pc: Prepared, logs: Option<&LogBook>| {
         logged(logs, "conventional", &pc.mech, |observer| {
             let mut tracker = Tracker::new(&pc, traj.clone(), Allocation::Conventional);
             let mut first = tracker.stats();
@@ -312,12 +330,12 @@ pub fn tracking_on(
         })
     };
     // The conventional drive without backlash, unless the plant has none.
-    let without_backlash = baseline && p.conditions.faults.has_backlash();
+    let without_backlash = baseline.is_some() && p.conditions.faults.has_backlash();
     // The baselines on other threads while reversal runs here.
     let (reversal_part, conventional, conventional_without_backlash) = std::thread::scope(|s| {
-        let conv = s.spawn(|| baseline.then(|| conventional_run(baseline_motor, logs)));
+        let conv = s.spawn(|| baseline.map(|b| conventional_run(b.prepared(p), logs)));
         let clean = s.spawn(|| {
-            without_backlash.then(|| conventional_without_backlash(p, &conv_mech, &traj, duration))
+            without_backlash.then(|| conventional_without_backlash(p, conv_mech, &traj, duration))
         });
         let reversal = logged(logs, "reversal", &p.controlled_mech(), |observer| {
             // A run that stops (diverges) keeps what it counted up to the stop.
@@ -362,8 +380,7 @@ pub fn tracking_on(
             p,
             forks,
             duration,
-            baseline_motor,
-            conventional_late.as_ref(),
+            reused.zip(conventional_late.as_ref()),
             &conventional_run,
             logs,
         )?;
@@ -384,6 +401,7 @@ pub fn tracking_on(
         conventional,
         conventional_without_backlash,
         removed_line,
+        baseline_ratios: conv.ratios.clone(),
         meshes: p.mech.train.meshes.iter().map(|m| m.name.clone()).collect(),
         conventional_meshes: conv_mech
             .train
@@ -417,16 +435,15 @@ fn conventional_without_backlash(
 }
 
 /// Every forked failure run to the end, and the conventional drive of the lines that remain
-/// after each motor's failure over the same window (the baseline's own run reused for its
-/// motor), on every core.
+/// after each motor's failure over the same window (`reused`: a motor whose such run is
+/// already at hand, the baseline's), on every core.
 fn failure_runs(
     p: &Prepared,
     forks: Vec<Tracker>,
     duration: f64,
-    baseline_motor: usize,
-    conventional: Option<&RunStats>,
+    reused: Option<(usize, &RunStats)>,
     conventional_run: &(
-         dyn Fn(usize, Option<&LogBook>) -> Result<(RunStats, RunStats), Divergence> + Sync
+         dyn Fn(Prepared, Option<&LogBook>) -> Result<(RunStats, RunStats), Divergence> + Sync
      ),
     logs: Option<&LogBook>,
 ) -> Result<(Vec<RunStats>, Vec<RunStats>), Divergence> {
@@ -441,7 +458,7 @@ fn failure_runs(
         .map(|(k, f)| Job::Failure(k, f))
         .chain(
             (0..motors)
-                .filter(|&k| k != baseline_motor)
+                .filter(|&k| reused.is_none_or(|(r, _)| k != r))
                 .map(Job::Conventional),
         )
         .collect();
@@ -464,7 +481,10 @@ fn failure_runs(
                             },
                         )
                     }
-                    Job::Conventional(k) => conventional_run(k, None).map(|(_, late)| late),
+                    Job::Conventional(k) => {
+                        conventional_run(p.derived(sim::without_motor(&p.mech, k)), None)
+                            .map(|(_, late)| late)
+                    }
                 }
             })
             .collect(),
@@ -474,10 +494,10 @@ fn failure_runs(
     let (failed, mut others) = (runs[..motors].to_vec(), runs[motors..].to_vec().into_iter());
     let bases = (0..motors)
         .map(|k| {
-            if k == baseline_motor {
-                conventional
-                    .cloned()
-                    .expect("the baseline runs with the failures")
+            if let Some((r, run)) = reused
+                && r == k
+            {
+                run.clone()
             } else {
                 others.next().expect("one run per other motor")
             }
