@@ -746,7 +746,8 @@ fn simulate_rejects_bad_mechanism_files_with_exit_2() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("conventional.urdf") && stderr(&o).contains("one line"),
+        stderr(&o).contains("conventional.urdf")
+            && stderr(&o).contains("every transmission line of it but one"),
         "{}",
         stderr(&o)
     );
@@ -774,7 +775,10 @@ fn simulate_judges_against_the_baseline_beside_the_mechanism() {
     };
     let own = run();
     assert!(
-        own["baseline_ratios"].as_str().unwrap().contains("conventional.urdf"),
+        own["baseline_ratios"]
+            .as_str()
+            .unwrap()
+            .contains("conventional.urdf"),
         "{}",
         own["baseline_ratios"]
     );

@@ -688,7 +688,10 @@ fn the_conventional_baseline_has_its_own_inertia_match() {
         let (model, _, rbr_mech) = mechanism_of(name);
         let rotor_only = rbr::design::design(&model).unwrap();
         let b = rbr::sim::Baseline::of_design(&model, &rotor_only, &rbr_mech).unwrap();
-        let m = b.matched.clone().expect("the shipped models use the gear-aware match");
+        let m = b
+            .matched
+            .clone()
+            .expect("the shipped models use the gear-aware match");
         let n = rbr_mech.arm.dof();
         assert_eq!(b.removed_line, rbr::sim::conventional(&rbr_mech).1);
         assert_eq!(b.mech.train.motors.len(), n);
@@ -707,16 +710,17 @@ fn the_conventional_baseline_has_its_own_inertia_match() {
         let g_inv = g.clone().try_inverse().unwrap();
         let t = &g_inv * &c;
         let closed = (0..n)
-            .map(|k| {
-                (b.mech.train.motors[k].torque_max - t[k].abs()) / g_inv.row(k).norm()
-            })
+            .map(|k| (b.mech.train.motors[k].torque_max - t[k].abs()) / g_inv.row(k).norm())
             .fold(f64::INFINITY, f64::min);
         let usable = matching::usable_two_way(&b.mech, &g);
         eprintln!(
             "{name}: line {} out, scales {:?}, usable {usable:.4} (closed form {closed:.4}), rotor-only {:.4} rad/s^2",
             b.removed_line, m.line_scales, m.rotor_match_usable
         );
-        assert!((usable - closed).abs() <= 1e-9 * closed.abs(), "{usable} vs {closed}");
+        assert!(
+            (usable - closed).abs() <= 1e-9 * closed.abs(),
+            "{usable} vs {closed}"
+        );
         assert!((m.usable - usable).abs() <= 1e-12 * usable.abs());
         assert!(m.usable >= m.rotor_match_usable);
         // A local optimum of the match's objective.
@@ -760,5 +764,8 @@ fn the_conventional_baseline_has_its_own_inertia_match() {
     // Without the file: the mechanism's own train with the line left out.
     std::fs::remove_file(out.join("conventional.urdf")).unwrap();
     let own = rbr::sim::Baseline::beside(&file, &rbr_mech).unwrap();
-    assert_eq!(own.mech.train, rbr_mech.train.without_line(own.removed_line));
+    assert_eq!(
+        own.mech.train,
+        rbr_mech.train.without_line(own.removed_line)
+    );
 }

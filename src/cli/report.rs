@@ -785,7 +785,11 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         s += "\n";
     }
     if let Some(t) = &v.tracking {
-        s += &baseline_line(t.removed_line, v.baseline_match.as_ref(), &t.baseline_ratios);
+        s += &baseline_line(
+            t.removed_line,
+            v.baseline_match.as_ref(),
+            &t.baseline_ratios,
+        );
     }
     let count = |st| v.verdicts.iter().filter(|x| x.state == st).count();
     let reported_failing = v
@@ -913,6 +917,19 @@ fn explanation(e: &crate::verify::Explanation) -> String {
                 .map_or(String::new(), |w| format!("; stopped: {w}"))
         );
     }
+    let c = &e.rigid_without_backlash;
+    s += &format!(
+        "  the conventional drive without backlash, rigid meshes too: {:.3e} rad{} ({} saturated updates, peak command {:.2} of a limit{})\n",
+        c.max_error,
+        e.rigid_cost.map_or(String::new(), |r| format!(
+            ": with rigid meshes the RBR drive tracks at {r:.2} x it"
+        )),
+        c.saturated,
+        c.peak_torque_fraction,
+        c.stopped
+            .as_ref()
+            .map_or(String::new(), |w| format!("; stopped: {w}"))
+    );
     s
 }
 

@@ -30,8 +30,8 @@ pub use controller::{Allocation, settling_time};
 pub use mesh_step::{MeshScheme, MeshStepper};
 pub use plant::Plant;
 pub use prepare::{
-    Baseline, CONVENTIONAL_FILE, Conditions, Faults, Modes, Prepared, TimeStep, conventional, mesh_modes,
-    without_motor,
+    Baseline, CONVENTIONAL_FILE, Conditions, Faults, Modes, Prepared, TimeStep, conventional,
+    mesh_modes, without_motor,
 };
 pub use probe::{Hold, Probe, probe, probe_steps};
 pub use tracking::{

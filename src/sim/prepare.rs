@@ -352,7 +352,11 @@ impl Baseline {
         let mech = crate::train::mechanism::load(&path)?;
         let lines = |m: &Mechanism| m.train.motors.iter().map(|x| x.line).collect::<Vec<_>>();
         let (ours, theirs) = (lines(rbr), lines(&mech));
-        let missing: Vec<usize> = ours.iter().copied().filter(|l| !theirs.contains(l)).collect();
+        let missing: Vec<usize> = ours
+            .iter()
+            .copied()
+            .filter(|l| !theirs.contains(l))
+            .collect();
         let fits = mech.arm == rbr.arm
             && mech.posture == rbr.posture
             && missing.len() == 1

@@ -5,6 +5,7 @@
 
 use super::scenarios::Tracking;
 use crate::sim::{self, Allocation, Conditions, Divergence, Prepared, RunStats};
+use crate::train::mechanism::Mechanism;
 use serde::Serialize;
 
 /// Rigid meshes: every mesh this many times stiffer (its damping ratio kept), so every mesh
@@ -49,33 +50,43 @@ pub struct Explanation {
     /// (a) rigid meshes, (b) a constant null-space multiplier, (c) the extra line's gears
     /// light.
     pub ablations: Vec<Ablation>,
+    /// The conventional drive without backlash rerun with rigid meshes too (every mesh
+    /// [`STIFFER`] x stiffer, as (a)): what it tracks like when neither drive is compliant.
+    pub rigid_without_backlash: RunStats,
+    /// The extra line's cost with rigid meshes, `E_a / E_0,rigid`: (a)'s largest error over
+    /// that run's (at or below 1: with rigid meshes the extra line costs nothing; None where
+    /// a run stopped).
+    pub rigid_cost: Option<f64>,
     /// Wall time of the reruns, s.
     pub wall_s: f64,
 }
 
 /// `reversal` of `p` on the trajectory of `t`, to its end (a run that stops keeps what it
 /// counted up to the stop).
-fn rerun(p: &Prepared, t: &Tracking) -> Result<RunStats, Divergence> {
+fn rerun(p: &Prepared, allocation: Allocation, t: &Tracking) -> Result<RunStats, Divergence> {
     sim::progress::extend(t.plan.duration / p.dt);
-    sim::track_recorded(
-        p,
-        t.plan.trajectory.clone(),
-        Allocation::Redundant,
-        t.plan.duration,
-    )
+    sim::track_recorded(p, t.plan.trajectory.clone(), allocation, t.plan.duration)
 }
 
-/// The three ablations of the verified drive `p` (its tracking runs `t`), on every core.
+/// Every mesh of `mech` [`STIFFER`] x stiffer.
+fn rigid(mech: &Mechanism) -> Mechanism {
+    let mut stiff = mech.clone();
+    for m in &mut stiff.train.meshes {
+        m.stiffness *= STIFFER;
+    }
+    stiff
+}
+
+/// The three ablations of the verified drive `p` (its tracking runs `t`) and the
+/// conventional `baseline` without backlash with rigid meshes, on every core.
 pub fn explain(
     p: &Prepared,
+    baseline: &sim::Baseline,
     t: &Tracking,
     progress: &dyn Fn(&str),
 ) -> Result<Explanation, Divergence> {
     let wall = std::time::Instant::now();
-    let mut stiff = p.mech.clone();
-    for m in &mut stiff.train.meshes {
-        m.stiffness *= STIFFER;
-    }
+    let stiff = rigid(&p.mech);
     let mut light = p.mech.clone();
     let rotor = p
         .mech
@@ -136,15 +147,24 @@ pub fn explain(
             },
         ),
     );
+    // The baseline as the tracking runs had it, without backlash and with rigid meshes.
+    let mut conventional = rigid(&baseline.prepared(p).mech);
+    for m in &mut conventional.train.meshes {
+        m.backlash = 0.0;
+    }
+    let conventional = p.restepped(conventional);
     progress(&format!(
-        "explain: reversal rerun {} times, one change each",
+        "explain: reversal rerun {} times, one change each, and the conventional drive without backlash with rigid meshes",
         changes.len()
     ));
     let jobs = changes
         .iter()
-        .map(|(_, prepared)| move || rerun(prepared, t))
+        .map(|(_, prepared)| (prepared, Allocation::Redundant))
+        .chain(std::iter::once((&conventional, Allocation::Conventional)))
+        .map(|(prepared, allocation)| move || rerun(prepared, allocation, t))
         .collect();
-    let runs = crate::parallel(jobs);
+    let mut runs = crate::parallel(jobs);
+    let rigid_without_backlash = runs.pop().expect("the conventional rerun")?;
     let rbr_error = t.reversal.max_error;
     let without_backlash_error = t
         .conventional_without_backlash
@@ -165,10 +185,15 @@ pub fn explain(
             run,
         });
     }
+    let rigid_cost = (ablations[0].run.stopped.is_none()
+        && rigid_without_backlash.stopped.is_none())
+    .then(|| ablations[0].run.max_error / rigid_without_backlash.max_error);
     Ok(Explanation {
         rbr_error,
         without_backlash_error,
         ablations,
+        rigid_without_backlash,
+        rigid_cost,
         wall_s: wall.elapsed().as_secs_f64(),
     })
 }

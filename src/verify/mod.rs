@@ -273,7 +273,7 @@ pub fn verify(
     restoring_preload(&mut v, &p, progress)?;
     preload_threshold(&mut v, &p, progress)?;
     if explain && let Some(t) = &v.tracking {
-        v.explanation = Some(explain::explain(&p, t, progress)?);
+        v.explanation = Some(explain::explain(&p, &baseline, t, progress)?);
     }
     v.wall_time = start.elapsed().as_secs_f64();
     Ok(v)
@@ -498,9 +498,7 @@ pub fn simulate(
         Scenario::Failure => (v.reversal, v.tracking) = run(true, true)?,
         Scenario::Conventional => (v.reversal, v.tracking) = run(false, true)?,
         Scenario::Accel => v.accel = Some(accel(&p, logs)?),
-        Scenario::LostMotion => {
-            v.lost_motion = Some(lost_motion(&p, baseline, progress, logs)?)
-        }
+        Scenario::LostMotion => v.lost_motion = Some(lost_motion(&p, baseline, progress, logs)?),
         Scenario::Structure => {
             let a = train::structure_matrix(&mech.arm, &mech.posture, &mech.train)
                 .expect("analysed train");
