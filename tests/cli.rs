@@ -634,6 +634,21 @@ fn explain_reruns_reversal_with_one_change_at_a_time() {
                 assert!(a["gap_closed"].is_null(), "{a}");
             }
         }
+        // The conventional drive without backlash rerun rigid too: its modes 10 x those of
+        // the conventional run, and the rigid RBR drive's error set against it.
+        let conventional = &e["rigid_without_backlash"];
+        assert!(conventional["run"]["stopped"].is_null(), "{conventional}");
+        assert!(conventional["gap_closed"].is_null(), "{conventional}");
+        let cost = rigid["run"]["max_error"].as_f64().unwrap()
+            / conventional["run"]["max_error"].as_f64().unwrap();
+        assert!(
+            (e["rigid_cost"].as_f64().unwrap() - cost).abs() < 1e-12 * cost,
+            "{e}"
+        );
+        assert!(
+            conventional["run"]["max_error"].as_f64().unwrap() < clean,
+            "{model}: rigid meshes track better than compliant ones: {conventional}"
+        );
     }
 }
 
@@ -747,7 +762,25 @@ fn simulate_rejects_bad_mechanism_files_with_exit_2() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("conventional.urdf")
-            && stderr(&o).contains("every transmission line of it but one"),
+            && stderr(&o).contains("every transmission line of it but one")
+            && stderr(&o).contains("leaves out lines []"),
+        "{}",
+        stderr(&o)
+    );
+    // One that is no mechanism file at all: the file named, the way out given.
+    std::fs::write(out.join("conventional.urdf"), "<robot").unwrap();
+    let o = rbr(&[
+        "simulate",
+        out.to_str().unwrap(),
+        "--scenario",
+        "accel",
+        "--no-log",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("conventional.urdf")
+            && stderr(&o).contains("conventional baseline")
+            && stderr(&o).contains("rbr design -o"),
         "{}",
         stderr(&o)
     );
@@ -757,7 +790,8 @@ fn simulate_rejects_bad_mechanism_files_with_exit_2() {
 fn simulate_judges_against_the_baseline_beside_the_mechanism() {
     // `rbr design -o` writes the conventional baseline with its own match; `simulate`
     // judges against it, and against the mechanism's own train with a line left out once
-    // it is gone: the conventional run then differs.
+    // it is gone: the conventional run then differs. The failures' bounds are the RBR
+    // drive's remaining lines at its own ratios either way.
     let dir = common::tempdir().unwrap();
     let out = common::paper_mechanism(dir.path());
     let run = || {
@@ -765,7 +799,7 @@ fn simulate_judges_against_the_baseline_beside_the_mechanism() {
             "simulate",
             out.to_str().unwrap(),
             "--scenario",
-            "conventional",
+            "failure",
             "--json",
             "--no-log",
         ]);
@@ -793,6 +827,16 @@ fn simulate_judges_against_the_baseline_beside_the_mechanism() {
         error(&rbr_ratios)
     );
     assert!((error(&own) - error(&rbr_ratios)).abs() > 1e-3 * error(&own));
+    let bounds = |t: &serde_json::Value| -> Vec<f64> {
+        t["failure_baselines"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["max_error"].as_f64().unwrap())
+            .collect()
+    };
+    // Equal: with its own ratios the baseline's run is not taken for its motor's bound.
+    assert_eq!(bounds(&own), bounds(&rbr_ratios));
 }
 
 #[test]

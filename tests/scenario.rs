@@ -310,6 +310,10 @@ fn an_injected_backlash_scale_reaches_the_conventional_drive_once() {
         let baseline = rbr::sim::Baseline::at_rbr_ratios(m);
         verify::tracking(p, false, Some(&baseline), &no_progress, None).unwrap()
     };
+    // The injected plant's baseline is the doubled drive less a line: the fault is applied
+    // to it once.
+    assert!(rbr::sim::Baseline::at_rbr_ratios(&mech).is_rbr_without_line(&injected));
+    assert!(!rbr::sim::Baseline::at_rbr_ratios(&mech).is_rbr_without_line(&by_hand));
     let (a, b) = (run(&injected, &mech), run(&by_hand, &doubled));
     let (ca, cb) = (a.conventional.unwrap(), b.conventional.unwrap());
     eprintln!(

@@ -361,7 +361,8 @@ fn baseline_line(
     ratios: &str,
 ) -> String {
     use crate::train::matching::usable_text;
-    let head = format!("Conventional baseline: line {removed_line} left out, n two-way motors");
+    let head =
+        format!("Conventional baseline: line {removed_line} left out, a two-way motor per joint");
     match matched {
         Some(m) => format!(
             "{head}; its own inertia match ({} sweeps, {}): x[{}] on lines {} of the \
@@ -784,12 +785,10 @@ pub fn verification(v: &crate::verify::Verification) -> String {
         s += gear_match(gm).lines().next().unwrap_or_default();
         s += "\n";
     }
-    if let Some(t) = &v.tracking {
-        s += &baseline_line(
-            t.removed_line,
-            v.baseline_match.as_ref(),
-            &t.baseline_ratios,
-        );
+    if let Some(t) = &v.tracking
+        && let Some(ratios) = &t.baseline_ratios
+    {
+        s += &baseline_line(t.removed_line, v.baseline_match.as_ref(), ratios);
     }
     let count = |st| v.verdicts.iter().filter(|x| x.state == st).count();
     let reported_failing = v
@@ -816,7 +815,7 @@ pub fn verification(v: &crate::verify::Verification) -> String {
 /// The lost-motion table: per joint, both drives, locked and servo.
 pub fn lost_motion(l: &crate::verify::LostMotion) -> String {
     let mut s = format!(
-        "\nLost motion at the design posture: torque on one joint at a time, 0 -> +T -> 0 -> -T -> 0, T the torque the RBR drive adds at rest within its motors' limits; locked: every rotor locked, {} static levels per quarter, the drive carrying the test torque alone; servo: the controller holding the posture against gravity, {:.3} s per quarter; conventional: line {} removed\n",
+        "\nLost motion at the design posture: torque on one joint at a time, 0 -> +T -> 0 -> -T -> 0, T the torque both drives add at rest within their motors' limits (the smaller of the two); locked: every rotor locked, {} static levels per quarter, the drive carrying the test torque alone; servo: the controller holding the posture against gravity, {:.3} s per quarter; conventional: line {} removed\n",
         l.levels_per_quarter, l.servo_quarter_s, l.removed_line
     );
     s += &format!(
@@ -891,14 +890,14 @@ fn explanation(e: &crate::verify::Explanation) -> String {
         e.without_backlash_error,
         if e.rbr_error > e.without_backlash_error {
             format!(
-                ": the extra line costs {:.3e} rad",
+                ": the gap, {:.3e} rad, is what the extra line costs against the conventional drive on its own ratios",
                 e.rbr_error - e.without_backlash_error
             )
         } else {
             ": no extra cost to explain".to_string()
         }
     );
-    for a in &e.ablations {
+    for a in e.ablations.iter().chain([&e.rigid_without_backlash]) {
         s += &format!(
             "  {}: {:.3e} rad{} (dt {:.3e} s, lowest mesh mode {:.1} Hz; {} saturated updates, peak command {:.2} of a limit{})\n",
             a.change,
@@ -917,19 +916,11 @@ fn explanation(e: &crate::verify::Explanation) -> String {
                 .map_or(String::new(), |w| format!("; stopped: {w}"))
         );
     }
-    let c = &e.rigid_without_backlash;
-    s += &format!(
-        "  the conventional drive without backlash, rigid meshes too: {:.3e} rad{} ({} saturated updates, peak command {:.2} of a limit{})\n",
-        c.max_error,
-        e.rigid_cost.map_or(String::new(), |r| format!(
-            ": with rigid meshes the RBR drive tracks at {r:.2} x it"
-        )),
-        c.saturated,
-        c.peak_torque_fraction,
-        c.stopped
-            .as_ref()
-            .map_or(String::new(), |w| format!("; stopped: {w}"))
-    );
+    if let Some(r) = e.rigid_cost {
+        s += &format!(
+            "  with rigid meshes the RBR drive tracks at {r:.2} x the conventional drive without backlash\n"
+        );
+    }
     s
 }
 

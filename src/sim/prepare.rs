@@ -331,7 +331,8 @@ impl Baseline {
             return Ok(Baseline::at_rbr_ratios(rbr));
         }
         let removed_line = conventional(rbr).1;
-        let (mech, m) = crate::train::matching::baseline_match(model, rotor_only, removed_line)?;
+        let (mech, m) =
+            crate::train::matching::baseline_match(model, rotor_only, rbr, removed_line)?;
         Ok(Baseline {
             mech,
             removed_line,
@@ -349,33 +350,54 @@ impl Baseline {
         if !path.exists() {
             return Ok(Baseline::at_rbr_ratios(rbr));
         }
-        let mech = crate::train::mechanism::load(&path)?;
+        let fix = "write both files with one `rbr design -o DIR`, or remove it to judge against the mechanism's own train with a line left out";
+        let mech = crate::train::mechanism::load(&path).map_err(|mut e| {
+            e.message = format!("the conventional baseline beside the mechanism: {}", e.message);
+            e.fix.get_or_insert_with(|| fix.to_string());
+            e
+        })?;
         let lines = |m: &Mechanism| m.train.motors.iter().map(|x| x.line).collect::<Vec<_>>();
         let (ours, theirs) = (lines(rbr), lines(&mech));
-        let missing: Vec<usize> = ours
-            .iter()
-            .copied()
-            .filter(|l| !theirs.contains(l))
-            .collect();
-        let fits = mech.arm == rbr.arm
-            && mech.posture == rbr.posture
-            && missing.len() == 1
-            && theirs.iter().all(|l| ours.contains(l))
-            && theirs.len() == rbr.arm.dof();
-        if !fits {
+        let missing: Vec<usize> = ours.iter().copied().filter(|l| !theirs.contains(l)).collect();
+        let extra: Vec<usize> = theirs.iter().copied().filter(|l| !ours.contains(l)).collect();
+        let wrong = if mech.arm != rbr.arm {
+            Some("its arm differs".to_string())
+        } else if mech.posture != rbr.posture {
+            Some("its design posture differs".to_string())
+        } else if !extra.is_empty() {
+            Some(format!("it has lines {extra:?} that the mechanism has not"))
+        } else if missing.len() != 1 || theirs.len() != rbr.arm.dof() {
+            Some(format!(
+                "it leaves out lines {missing:?} and has {} motors for {} joints",
+                theirs.len(),
+                rbr.arm.dof()
+            ))
+        } else {
+            None
+        };
+        if let Some(wrong) = wrong {
             return Err(crate::error::InputError::new(format!(
-                "is not the conventional drive of {}: it must hold the same arm and posture and every transmission line of it but one",
+                "is not the conventional drive of {}: it must hold the same arm and posture and every transmission line of it but one, and {wrong}",
                 file.display()
             ))
             .in_file(&path)
-            .fix("write both files with one `rbr design -o DIR`, or remove it to judge against the mechanism's own train with a line left out"));
+            .fix(fix));
         }
         Ok(Baseline {
             mech,
             removed_line: missing[0],
             matched: None,
-            ratios: format!("the ratios of {}", path.display()),
+            ratios: format!("the train of {}", path.display()),
         })
+    }
+
+    /// The baseline with every backlash removed.
+    pub fn without_backlash(&self) -> Baseline {
+        let mut out = self.clone();
+        for m in &mut out.mech.train.meshes {
+            m.backlash = 0.0;
+        }
+        out
     }
 
     /// The motor of `rbr` (index) whose line the baseline leaves out.
@@ -387,15 +409,17 @@ impl Baseline {
             .expect("the removed line has a motor")
     }
 
-    /// The baseline prepared with the faults and time step of the RBR drive `rbr`.
+    /// The baseline prepared with the faults and conditions of the RBR drive `rbr` (the same
+    /// controller, its bandwidth included) and the time step its own mesh modes ask for.
     pub fn prepared(&self, rbr: &Prepared) -> Prepared {
-        Prepared::like(&self.mech, rbr)
+        rbr.restepped(rbr.conditions.faults.plant_of(&self.mech))
     }
 
     /// Whether the baseline is the RBR drive `rbr` with its line left out at the RBR
     /// drive's ratios: then its run is also the bound of that motor's failure.
     pub fn is_rbr_without_line(&self, rbr: &Prepared) -> bool {
-        self.prepared(rbr).mech.train == rbr.mech.train.without_line(self.removed_line)
+        rbr.conditions.faults.plant_of(&self.mech).train
+            == rbr.mech.train.without_line(self.removed_line)
     }
 }
 

@@ -141,17 +141,7 @@ pub fn usable(mech: &Mechanism, g: &DMatrix<f64>) -> f64 {
 
 /// [`usable`] with the train's `M_tot` (kg m^2) already at hand.
 fn usable_with(mech: &Mechanism, m_tot: &DMatrix<f64>, g: &DMatrix<f64>) -> f64 {
-    let q = &mech.posture;
-    let gravity = crate::train::mechanism::gravity_torques(
-        mech,
-        q,
-        &crate::train::mechanism::standard_gravity(),
-    );
-    let mut centre = m_tot
-        .clone()
-        .lu()
-        .solve(&gravity)
-        .expect("M_tot is positive definite");
+    let mut centre = gravity_acceleration(mech, m_tot);
     let mut generators = DMatrix::zeros(g.nrows(), g.ncols());
     for (k, m) in mech.train.motors.iter().enumerate() {
         let d = f64::from(m.direction);
@@ -159,6 +149,21 @@ fn usable_with(mech: &Mechanism, m_tot: &DMatrix<f64>, g: &DMatrix<f64>) -> f64 
         generators.set_column(k, &(g.column(k) * ((m.torque_max - m.preload) / 2.0)));
     }
     inscribed_radius(&generators, &centre)
+}
+
+/// The joint accelerations gravity alone gives the arm at rest at its design posture,
+/// `M_tot^-1 gravity` (rad/s^2): the centre the motors' accelerations are reached from.
+fn gravity_acceleration(mech: &Mechanism, m_tot: &DMatrix<f64>) -> DVector<f64> {
+    let gravity = crate::train::mechanism::gravity_torques(
+        mech,
+        &mech.posture,
+        &crate::train::mechanism::standard_gravity(),
+    );
+    m_tot
+        .clone()
+        .lu()
+        .solve(&gravity)
+        .expect("M_tot is positive definite")
 }
 
 /// Signed distance from the origin to the boundary of the zonotope
@@ -477,20 +482,34 @@ pub fn gear_match(model: &Model, d: &Design) -> Result<(Design, GearMatch)> {
     Ok((scaled, gm))
 }
 
-/// The conventional baseline's own match: the same arm and train with `removed_line`
-/// (1-based) left out, its n two-way motors ([`usable_two_way`]), and the first-stage
-/// ratios of the n lines that remain chosen by the same [`search`] from the same
-/// rotor-only design `d` (not the RBR drive's matched ratios). Returns the laid-out
-/// baseline and what was found.
+/// The conventional baseline's own match: the arm and train of the RBR mechanism `rbr`
+/// with `removed_line` (1-based) left out, the same motors (each line's torque limit and
+/// preload as in `rbr`) run two-way ([`usable_two_way`]), and the first-stage ratios of
+/// the n lines that remain chosen by the same [`search`] from the same rotor-only design
+/// `d` (not the RBR drive's matched ratios). The removed line is laid out at its rotor-only
+/// ratio whatever the scales, so that it neither bounds nor rates the baseline. Returns
+/// the laid-out baseline and what was found.
 pub fn baseline_match(
     model: &Model,
     d: &Design,
+    rbr: &Mechanism,
     removed_line: usize,
 ) -> Result<(Mechanism, BaselineMatch)> {
     let lines = d.outer.len();
     let laid_out = |scales: &[f64]| -> Result<Mechanism> {
-        let mut m = Mechanism::from_design(model, &rescaled_design(d, scales))?;
+        let mut s = scales.to_vec();
+        s[removed_line - 1] = 1.0;
+        let mut m = Mechanism::from_design(model, &rescaled_design(d, &s))?;
         m.train = m.train.without_line(removed_line);
+        for motor in &mut m.train.motors {
+            let own = rbr
+                .train
+                .motors
+                .iter()
+                .find(|x| x.line == motor.line)
+                .expect("the RBR drive has every line");
+            (motor.torque_max, motor.preload) = (own.torque_max, own.preload);
+        }
         Ok(m)
     };
     let two_way = |m: &Mechanism| {
@@ -542,17 +561,9 @@ pub struct BaselineMatch {
 /// reaches in every direction from rest at the design posture, gravity held, rad/s^2 —
 /// [`usable`] with the motors' box `[-limit, limit]` instead of `[preload, limit]`.
 pub fn usable_two_way(mech: &Mechanism, g: &DMatrix<f64>) -> f64 {
-    let q = &mech.posture;
-    let m_tot = train::total_inertia(&mech.arm, q, &mech.train).expect("analysed train");
-    let gravity = crate::train::mechanism::gravity_torques(
-        mech,
-        q,
-        &crate::train::mechanism::standard_gravity(),
-    );
-    let centre = m_tot
-        .lu()
-        .solve(&gravity)
-        .expect("M_tot is positive definite");
+    let m_tot =
+        train::total_inertia(&mech.arm, &mech.posture, &mech.train).expect("analysed train");
+    let centre = gravity_acceleration(mech, &m_tot);
     let mut generators = g.clone();
     for (k, m) in mech.train.motors.iter().enumerate() {
         generators.column_mut(k).scale_mut(m.torque_max);

@@ -51,8 +51,9 @@ pub struct Explanation {
     /// light.
     pub ablations: Vec<Ablation>,
     /// The conventional drive without backlash rerun with rigid meshes too (every mesh
-    /// [`STIFFER`] x stiffer, as (a)): what it tracks like when neither drive is compliant.
-    pub rigid_without_backlash: RunStats,
+    /// [`STIFFER`] x stiffer, as (a)): what it tracks like when neither drive is compliant
+    /// (`gap_closed` None).
+    pub rigid_without_backlash: Ablation,
     /// The extra line's cost with rigid meshes, `E_a / E_0,rigid`: (a)'s largest error over
     /// that run's (at or below 1: with rigid meshes the extra line costs nothing; None where
     /// a run stopped).
@@ -148,11 +149,7 @@ pub fn explain(
         ),
     );
     // The baseline as the tracking runs had it, without backlash and with rigid meshes.
-    let mut conventional = rigid(&baseline.prepared(p).mech);
-    for m in &mut conventional.train.meshes {
-        m.backlash = 0.0;
-    }
-    let conventional = p.restepped(conventional);
+    let conventional = p.restepped(rigid(&baseline.without_backlash().prepared(p).mech));
     progress(&format!(
         "explain: reversal rerun {} times, one change each, and the conventional drive without backlash with rigid meshes",
         changes.len()
@@ -164,7 +161,15 @@ pub fn explain(
         .map(|(prepared, allocation)| move || rerun(prepared, allocation, t))
         .collect();
     let mut runs = crate::parallel(jobs);
-    let rigid_without_backlash = runs.pop().expect("the conventional rerun")?;
+    let rigid_without_backlash = Ablation {
+        change: format!(
+            "the conventional drive without backlash, rigid meshes too: every mesh {STIFFER} x stiffer"
+        ),
+        dt: conventional.dt,
+        lowest_mode_hz: conventional.modes.lowest,
+        run: runs.pop().expect("the conventional rerun")?,
+        gap_closed: None,
+    };
     let rbr_error = t.reversal.max_error;
     let without_backlash_error = t
         .conventional_without_backlash
@@ -186,8 +191,8 @@ pub fn explain(
         });
     }
     let rigid_cost = (ablations[0].run.stopped.is_none()
-        && rigid_without_backlash.stopped.is_none())
-    .then(|| ablations[0].run.max_error / rigid_without_backlash.max_error);
+        && rigid_without_backlash.run.stopped.is_none())
+    .then(|| ablations[0].run.max_error / rigid_without_backlash.run.max_error);
     Ok(Explanation {
         rbr_error,
         without_backlash_error,

@@ -10,9 +10,11 @@
 //!   load (not told of it), distributing the motor torques as in `reversal`; each quarter
 //!   lasts [`SERVO_SETTLING_TIMES`] settling times of its PD loop.
 //!
-//! T is the torque the RBR drive can add on the joint at rest, gravity held, every motor
-//! between its preload and its limit ("rated" for this drive); the conventional drive is
-//! tested at the same T.
+//! T is the torque both drives can add on the joint at rest, gravity held: the smaller of
+//! the RBR drive's (every motor between its preload and its limit, "rated" for this drive)
+//! and the conventional drive's (every motor within +-its limit). The conventional
+//! baseline has its own ratios, and a servo test at a torque its motors cannot hold would
+//! measure the arm running away, not the drive.
 
 use crate::logs::LogBook;
 use crate::sim::locked::{LockedDrive, NoEquilibrium};
@@ -97,10 +99,19 @@ pub struct DriveFigures {
 pub struct JointLostMotion {
     /// Joint name.
     pub joint: String,
-    /// T, the cycle's peak torque, N m.
+    /// T, the cycle's peak torque, N m: the smaller of the two rated torques.
     #[serde(rename = "torque_Nm")]
     #[schemars(rename = "torque_Nm")]
     pub torque: f64,
+    /// The torque the RBR drive can add at rest ([`rated_torque`]), N m.
+    #[serde(rename = "rbr_rated_Nm")]
+    #[schemars(rename = "rbr_rated_Nm")]
+    pub rbr_rated: f64,
+    /// The torque the conventional drive can add at rest ([`conventional_rated_torque`]),
+    /// N m.
+    #[serde(rename = "conventional_rated_Nm")]
+    #[schemars(rename = "conventional_rated_Nm")]
+    pub conventional_rated: f64,
     /// The RBR drive.
     pub rbr: DriveFigures,
     /// The conventional drive (one line removed, n two-way motors).
@@ -165,7 +176,10 @@ pub fn lost_motion(
     let n = mech.arm.dof();
     let removed_line = baseline.removed_line;
     let pc = baseline.prepared(p);
-    let torque: Vec<f64> = (0..n).map(|j| rated_torque(p, j)).collect();
+    let rated: Vec<(f64, f64)> = (0..n)
+        .map(|j| (rated_torque(p, j), conventional_rated_torque(&pc, j)))
+        .collect();
+    let torque: Vec<f64> = rated.iter().map(|&(r, c)| r.min(c)).collect();
     let quarter = servo_quarter(p);
     let sequence = LoadSequence {
         cycles: (0..n)
@@ -235,6 +249,8 @@ pub fn lost_motion(
         joints.push(JointLostMotion {
             joint: mech.arm.joints[j].name.clone(),
             torque: cycle.peak,
+            rbr_rated: rated[j].0,
+            conventional_rated: rated[j].1,
             rbr: DriveFigures {
                 locked: rbr_figures,
                 servo: rbr_servo
@@ -351,6 +367,43 @@ pub fn rated_torque(p: &Prepared, j: usize) -> f64 {
     } else {
         let none = DVector::zeros(holding.len());
         reach(&none, 1.0).min(reach(&none, -1.0))
+    }
+}
+
+/// The torque (N m) the conventional drive (n two-way motors) can add on joint j at rest at
+/// the design posture, gravity held, every motor within +-its limit: the smaller of the two
+/// directions, in closed form (`xi = A^-1 (tau_hold + t e_j)`, each `|xi_k| <= limit_k`).
+/// Where the motors cannot hold the arm at all, that without gravity.
+pub fn conventional_rated_torque(p: &Prepared, j: usize) -> f64 {
+    let mech = &p.mech;
+    let q = &mech.posture;
+    let a = crate::train::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
+    let inverse = a.try_inverse().expect("the conventional drive's A is invertible");
+    let limit: Vec<f64> = mech.train.motors.iter().map(|m| m.torque_max).collect();
+    let holding = -crate::train::mechanism::gravity_torques(mech, q, &p.conditions.gravity);
+    let reach = |base: &DVector<f64>| {
+        let b = &inverse * base;
+        let c = inverse.column(j);
+        // Each motor bounds t in each direction; the smaller direction is the figure.
+        (0..limit.len())
+            .flat_map(|k| {
+                [1.0, -1.0].map(|sign: f64| {
+                    let rate = sign * c[k];
+                    if rate.abs() < f64::MIN_POSITIVE {
+                        f64::INFINITY
+                    } else {
+                        (limit[k] - rate.signum() * b[k]) / rate.abs()
+                    }
+                })
+            })
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0)
+    };
+    let with_gravity = reach(&holding);
+    if with_gravity > 0.0 {
+        with_gravity
+    } else {
+        reach(&DVector::zeros(holding.len()))
     }
 }
 

@@ -33,7 +33,8 @@ use crate::train::mechanism::Mechanism;
 pub use explain::{Ablation, Explanation, LIGHTER, STIFFER};
 pub use lost_motion::{
     DriveFigures, Figures, JointCurves, JointLostMotion, LEVELS_PER_QUARTER, LOST_MOTION_LEVEL,
-    LostMotion, SERVO_SETTLING_TIMES, arcmin, lost_motion, lost_motion_steps, rated_torque,
+    LostMotion, SERVO_SETTLING_TIMES, arcmin, conventional_rated_torque, lost_motion,
+    lost_motion_steps, rated_torque,
 };
 pub use policy::{Policy, Rule};
 pub use preload::{
@@ -460,8 +461,9 @@ fn alternatives(
 
 /// Run one named scenario on a mechanism (as read from its URDF) and judge what it can
 /// show, against the conventional `baseline`. `structure` compares with the train's own
-/// structure matrix (the file carries no design); `failure` also runs `conventional` for
-/// its bound.
+/// structure matrix (the file carries no design); `failure` also runs `conventional` (the
+/// failures' bounds are the RBR drive's remaining lines at its own ratios, the baseline's
+/// run reused for one only where the baseline is that drive).
 pub fn simulate(
     mech: &Mechanism,
     baseline: &Baseline,

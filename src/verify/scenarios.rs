@@ -214,8 +214,9 @@ pub struct Tracking {
     /// Line removed for the conventional baseline (1-based).
     pub removed_line: usize,
     /// Where the baseline's first-stage ratios come from, in words (its own inertia match,
-    /// the RBR drive's ratios, or those of a `conventional.urdf`).
-    pub baseline_ratios: String,
+    /// the RBR drive's ratios, or the train of a `conventional.urdf`); None without a
+    /// conventional run.
+    pub baseline_ratios: Option<String>,
     /// Mesh names of the RBR train.
     pub meshes: Vec<String>,
     /// Mesh names of the conventional train.
@@ -276,20 +277,17 @@ pub fn tracking_on(
     logs: Option<&LogBook>,
 ) -> Result<Tracking, Divergence> {
     let (traj, duration) = (plan.trajectory.clone(), plan.duration);
-    let at_rbr_ratios;
-    let conv = match baseline {
-        Some(b) => b,
-        None => {
-            at_rbr_ratios = Baseline::at_rbr_ratios(&p.mech);
-            &at_rbr_ratios
-        }
+    // Without a baseline, the line it would leave out, for the mesh names.
+    let (conv_mech, removed_line) = match baseline {
+        Some(b) => (b.mech.clone(), b.removed_line),
+        None => sim::conventional(&p.mech),
     };
-    let (conv_mech, removed_line) = (&conv.mech, conv.removed_line);
     let motors = p.mech.train.motors.len();
-    let baseline_motor = conv.removed_motor(&p.mech);
     // The baseline's run from half-way is also the bound of its motor's failure where the
     // baseline is that drive (the RBR drive's ratios).
-    let reused = conv.is_rbr_without_line(p).then_some(baseline_motor);
+    let reused = baseline
+        .filter(|b| b.is_rbr_without_line(p))
+        .map(|b| b.removed_motor(&p.mech));
     let half = duration / 2.0;
     let planned = tracking_steps(p, duration, failures, baseline);
     sim::progress::plan(planned);
@@ -335,7 +333,9 @@ pub fn tracking_on(
     let (reversal_part, conventional, conventional_without_backlash) = std::thread::scope(|s| {
         let conv = s.spawn(|| baseline.map(|b| conventional_run(b.prepared(p), logs)));
         let clean = s.spawn(|| {
-            without_backlash.then(|| conventional_without_backlash(p, conv_mech, &traj, duration))
+            baseline
+                .filter(|_| without_backlash)
+                .map(|b| conventional_without_backlash(p, b, &traj, duration))
         });
         let reversal = logged(logs, "reversal", &p.controlled_mech(), |observer| {
             // A run that stops (diverges) keeps what it counted up to the stop.
@@ -401,7 +401,7 @@ pub fn tracking_on(
         conventional,
         conventional_without_backlash,
         removed_line,
-        baseline_ratios: conv.ratios.clone(),
+        baseline_ratios: baseline.map(|b| b.ratios.clone()),
         meshes: p.mech.train.meshes.iter().map(|m| m.name.clone()).collect(),
         conventional_meshes: conv_mech
             .train
@@ -418,16 +418,12 @@ pub fn tracking_on(
 /// run that stops keeps what it counted up to the stop).
 fn conventional_without_backlash(
     p: &Prepared,
-    conventional: &Mechanism,
+    baseline: &Baseline,
     trajectory: &Sinusoid,
     duration: f64,
 ) -> Result<RunStats, Divergence> {
-    let mut mech = conventional.clone();
-    for m in &mut mech.train.meshes {
-        m.backlash = 0.0;
-    }
     sim::track_recorded(
-        &p.derived(mech),
+        &baseline.without_backlash().prepared(p),
         trajectory.clone(),
         Allocation::Conventional,
         duration,
