@@ -1146,22 +1146,25 @@ fn a_required_verdict_not_shown_exits_3_with_its_reason_last() {
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/double-pendulum.toml");
     let o = rbr(&["design", model, "-o", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let urdf = out.join("mechanism.urdf");
-    let text = std::fs::read_to_string(&urdf).unwrap();
-    // Its two joints are written unlimited (lower = upper = 0), in chain order.
-    let confined = text
-        .replacen(
-            "lower=\"0.0\" upper=\"0.0\"",
-            "lower=\"0.2999\" upper=\"0.3001\"",
-            1,
-        )
-        .replacen(
-            "lower=\"0.0\" upper=\"0.0\"",
-            "lower=\"0.5999\" upper=\"0.6001\"",
-            1,
-        );
-    assert_ne!(confined, text, "the joints as emitted");
-    std::fs::write(&urdf, confined).unwrap();
+    // Its two joints are written unlimited (lower = upper = 0), in chain order; the
+    // conventional baseline beside it holds the same arm.
+    for file in ["mechanism.urdf", "conventional.urdf"] {
+        let urdf = out.join(file);
+        let text = std::fs::read_to_string(&urdf).unwrap();
+        let confined = text
+            .replacen(
+                "lower=\"0.0\" upper=\"0.0\"",
+                "lower=\"0.2999\" upper=\"0.3001\"",
+                1,
+            )
+            .replacen(
+                "lower=\"0.0\" upper=\"0.0\"",
+                "lower=\"0.5999\" upper=\"0.6001\"",
+                1,
+            );
+        assert_ne!(confined, text, "the joints as emitted");
+        std::fs::write(&urdf, confined).unwrap();
+    }
     let args = [
         "simulate",
         out.to_str().unwrap(),
