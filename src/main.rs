@@ -279,7 +279,42 @@ fn with_progress<T>(work: impl FnOnce(&dyn Fn(&str)) -> T) -> T {
     let start = std::time::Instant::now();
     let stamp = move |line: &str| format!("[{:6.1} s] {line}", start.elapsed().as_secs_f64());
     if !std::io::stderr().is_terminal() {
-        return work(&|line| eprintln!("{}", stamp(line)));
+        // Off a terminal (a CI log): a line per stage and, in a long stage, the share of
+        // the planned steps taken every `RBR_PROGRESS_EVERY` seconds (default 30), until the
+        // work ends (its end, or a panic unwinding, drops `_done`).
+        let every = match std::env::var("RBR_PROGRESS_EVERY") {
+            Err(_) => 30.0,
+            Ok(v) => match v.parse::<f64>() {
+                Ok(x) if x.is_finite() && x > 0.0 => x,
+                _ => {
+                    eprintln!(
+                        "warning: RBR_PROGRESS_EVERY = {v:?} is not a positive number of seconds; using 30"
+                    );
+                    30.0
+                }
+            },
+        };
+        let every = std::time::Duration::from_secs_f64(every);
+        let (done, wait) = std::sync::mpsc::channel::<()>();
+        return std::thread::scope(|s| {
+            s.spawn(move || {
+                while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = wait.recv_timeout(every)
+                {
+                    let (taken, planned) = rbr::sim::progress::steps();
+                    if planned > 0 {
+                        eprintln!(
+                            "{}",
+                            stamp(&format!(
+                                "{:.0} % of the steps planned",
+                                100.0 * taken.min(planned) as f64 / planned as f64
+                            ))
+                        );
+                    }
+                }
+            });
+            let _done = done;
+            work(&|line| eprintln!("{}", stamp(line)))
+        });
     }
     let bar = indicatif::ProgressBar::new(1).with_style(
         indicatif::ProgressStyle::with_template(

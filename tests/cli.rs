@@ -750,40 +750,32 @@ fn simulate_rejects_bad_mechanism_files_with_exit_2() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     // A `conventional.urdf` beside the mechanism that is not it with one line left out
-    // (here the RBR train itself, every line kept) is refused, naming that file.
-    std::fs::write(out.join("conventional.urdf"), &text).unwrap();
-    let o = rbr(&[
-        "simulate",
-        out.to_str().unwrap(),
-        "--scenario",
-        "accel",
-        "--no-log",
-    ]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("conventional.urdf")
-            && stderr(&o).contains("every transmission line of it but one")
-            && stderr(&o).contains("leaves out lines []"),
-        "{}",
-        stderr(&o)
-    );
-    // One that is no mechanism file at all: the file named, the way out given.
-    std::fs::write(out.join("conventional.urdf"), "<robot").unwrap();
-    let o = rbr(&[
-        "simulate",
-        out.to_str().unwrap(),
-        "--scenario",
-        "accel",
-        "--no-log",
-    ]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("conventional.urdf")
-            && stderr(&o).contains("conventional baseline")
-            && stderr(&o).contains("rbr design -o"),
-        "{}",
-        stderr(&o)
-    );
+    // (here the RBR train itself, every line kept), or no mechanism file at all, is
+    // refused, naming that file, what is wrong and the way out.
+    for (bad, expect) in [
+        (
+            text.as_str(),
+            "every transmission line of it but one, and it leaves out lines []",
+        ),
+        ("<robot", "the conventional baseline beside the mechanism"),
+    ] {
+        std::fs::write(out.join("conventional.urdf"), bad).unwrap();
+        let o = rbr(&[
+            "simulate",
+            out.to_str().unwrap(),
+            "--scenario",
+            "accel",
+            "--no-log",
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let err = stderr(&o);
+        assert!(
+            err.contains("conventional.urdf")
+                && err.contains(expect)
+                && err.contains("rbr design -o"),
+            "{err}"
+        );
+    }
 }
 
 #[test]
@@ -1114,6 +1106,27 @@ fn progress_is_a_bar_on_a_terminal_and_timestamped_lines_off_it() {
         "{err}"
     );
     assert!(!err.contains("steps planned"), "no bar in a log: {err}");
+    // A stage longer than `RBR_PROGRESS_EVERY` seconds adds the share of the steps taken.
+    let o = Command::new(RBR)
+        .args(args)
+        .env("RBR_PROGRESS_EVERY", "0.2")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let shares: Vec<f64> = stderr(&o)
+        .lines()
+        .filter_map(|l| {
+            l.split("] ")
+                .nth(1)?
+                .strip_suffix(" % of the steps planned")
+        })
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert!(shares.len() >= 2, "{}", stderr(&o));
+    assert!(
+        shares.windows(2).all(|w| w[0] <= w[1]) && shares.iter().all(|&x| x <= 100.0),
+        "{shares:?}"
+    );
     // On a terminal (a pseudo-terminal from util-linux's `script`): the bar as well.
     let in_terminal = |command: &str| {
         Command::new("script")

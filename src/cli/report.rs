@@ -311,6 +311,23 @@ pub fn primary_arm(model: &crate::model::Model) -> String {
     s
 }
 
+/// How a match's sweeps over the lines ended.
+fn search_end(converged: bool) -> &'static str {
+    if converged {
+        "until no line gained"
+    } else {
+        "stopped at the most allowed, still gaining"
+    }
+}
+
+/// A match's factors on the rotor-only ratios, to 4 decimals.
+fn factors(xs: &[f64]) -> String {
+    xs.iter()
+        .map(|x| format!("{x:.4}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The gear-aware match: the chosen scale of the first-stage ratios, the capacities and
 /// how the motors hold the arm.
 pub fn gear_match(gm: &crate::train::matching::GearMatch) -> String {
@@ -322,16 +339,8 @@ pub fn gear_match(gm: &crate::train::matching::GearMatch) -> String {
          limit); the paper's rotor-only match: {:.1} rad/s^2 per N m, usable {}\n",
         gm.scale,
         gm.sweeps,
-        if gm.converged {
-            "until no line gained"
-        } else {
-            "stopped at the most allowed, still gaining"
-        },
-        gm.line_scales
-            .iter()
-            .map(|x| format!("{x:.4}"))
-            .collect::<Vec<_>>()
-            .join(", "),
+        search_end(gm.converged),
+        factors(&gm.line_scales),
         gm.capacity,
         crate::train::matching::usable_text(gm.usable),
         gm.holding.fraction,
@@ -369,16 +378,8 @@ fn baseline_line(
              rotor-only ratios: capacity {:.1} rad/s^2 per N m, usable {} (every motor within \
              +-its limit, gravity held; at the rotor-only ratios {})\n",
             m.sweeps,
-            if m.converged {
-                "until no line gained"
-            } else {
-                "stopped at the most allowed, still gaining"
-            },
-            m.line_scales
-                .iter()
-                .map(|x| format!("{x:.4}"))
-                .collect::<Vec<_>>()
-                .join(", "),
+            search_end(m.converged),
+            factors(&m.line_scales),
             m.lines
                 .iter()
                 .map(|l| l.to_string())

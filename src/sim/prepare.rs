@@ -352,14 +352,25 @@ impl Baseline {
         }
         let fix = "write both files with one `rbr design -o DIR`, or remove it to judge against the mechanism's own train with a line left out";
         let mech = crate::train::mechanism::load(&path).map_err(|mut e| {
-            e.message = format!("the conventional baseline beside the mechanism: {}", e.message);
+            e.message = format!(
+                "the conventional baseline beside the mechanism: {}",
+                e.message
+            );
             e.fix.get_or_insert_with(|| fix.to_string());
             e
         })?;
         let lines = |m: &Mechanism| m.train.motors.iter().map(|x| x.line).collect::<Vec<_>>();
         let (ours, theirs) = (lines(rbr), lines(&mech));
-        let missing: Vec<usize> = ours.iter().copied().filter(|l| !theirs.contains(l)).collect();
-        let extra: Vec<usize> = theirs.iter().copied().filter(|l| !ours.contains(l)).collect();
+        let missing: Vec<usize> = ours
+            .iter()
+            .copied()
+            .filter(|l| !theirs.contains(l))
+            .collect();
+        let extra: Vec<usize> = theirs
+            .iter()
+            .copied()
+            .filter(|l| !ours.contains(l))
+            .collect();
         let wrong = if mech.arm != rbr.arm {
             Some("its arm differs".to_string())
         } else if mech.posture != rbr.posture {

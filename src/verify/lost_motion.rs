@@ -378,7 +378,9 @@ pub fn conventional_rated_torque(p: &Prepared, j: usize) -> f64 {
     let mech = &p.mech;
     let q = &mech.posture;
     let a = crate::train::structure_matrix(&mech.arm, q, &mech.train).expect("analysed train");
-    let inverse = a.try_inverse().expect("the conventional drive's A is invertible");
+    let inverse = a
+        .try_inverse()
+        .expect("the conventional drive's A is invertible");
     let limit: Vec<f64> = mech.train.motors.iter().map(|m| m.torque_max).collect();
     let holding = -crate::train::mechanism::gravity_torques(mech, q, &p.conditions.gravity);
     let reach = |base: &DVector<f64>| {
