@@ -239,3 +239,42 @@ fn the_static_locked_curve_is_a_slow_dynamic_ramp() {
         }
     }
 }
+
+#[test]
+fn a_servo_run_that_loses_the_posture_is_not_read() {
+    // On the double pendulum the PD loop does not hold T: both servo runs end more than
+    // half a turn off the posture (`LOST_POSTURE`), so their curves are not read — null
+    // servo figures, the table saying why — while the locked test stands. On the paper's
+    // arm both hold and are read (the test above).
+    let dir = common::tempdir().unwrap();
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/double-pendulum.toml");
+    let out = common::designed(dir.path(), "dp", std::path::Path::new(model));
+    let args = [
+        "simulate",
+        out.to_str().unwrap(),
+        "--scenario",
+        "lost-motion",
+        "--no-log",
+    ];
+    let o = rbr(&[&args[..], &["--json"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&o);
+    let l = &j["lost_motion"];
+    for run in ["servo_rbr", "servo_conventional"] {
+        assert!(l[run]["stopped"].is_null(), "{}", l[run]);
+        let error = l[run]["max_error"].as_f64().unwrap();
+        assert!(error > rbr::verify::LOST_POSTURE, "{run}: {error} rad");
+    }
+    for joint in l["joints"].as_array().unwrap() {
+        assert!(joint["rbr"]["servo"].is_null(), "{joint}");
+        assert!(joint["conventional"]["servo"].is_null(), "{joint}");
+        assert!(joint["rbr"]["locked"]["lost_motion_arcmin"].as_f64().unwrap() > 0.0);
+    }
+    let o = rbr(&args);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("(not read: the servo run lost the posture)")
+            && text.contains("lost the posture (more than 3.14 rad off)"),
+        "{text}"
+    );
+}

@@ -857,7 +857,17 @@ pub fn lost_motion(l: &crate::verify::LostMotion) -> String {
                     compact(f.stiffness_rated),
                     f.preload_capacity.map_or(String::new(), compact)
                 ),
-                None => "  (the run stopped)".to_string(),
+                None => format!(
+                    "  (not read: the servo run {})",
+                    if drive == &"RBR" {
+                        &l.servo_rbr
+                    } else {
+                        &l.servo_conventional
+                    }
+                    .stopped
+                    .as_ref()
+                    .map_or("lost the posture".to_string(), |_| "stopped".to_string())
+                ),
             };
             s += &format!("  {name:<16} {torque:>10}  {drive:<13} {test:<7} {cells}\n");
         }
@@ -867,9 +877,18 @@ pub fn lost_motion(l: &crate::verify::LostMotion) -> String {
         ("conventional", &l.servo_conventional),
     ] {
         s += &format!(
-            "  servo run, {drive}: {} saturated updates, peak command {:.2} of a limit{}\n",
+            "  servo run, {drive}: {} saturated updates, peak command {:.2} of a limit, largest joint error {:.3e} rad{}{}\n",
             r.saturated,
             r.peak_torque_fraction,
+            r.max_error,
+            if r.stopped.is_none() && !crate::verify::servo_held(r) {
+                format!(
+                    "; lost the posture (more than {:.2} rad off): its curves are not read",
+                    crate::verify::LOST_POSTURE
+                )
+            } else {
+                String::new()
+            },
             r.stopped
                 .as_ref()
                 .map_or(String::new(), |w| format!("; stopped: {w}"))

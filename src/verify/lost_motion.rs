@@ -51,6 +51,17 @@ const _: () = assert!(LoadCycle::TAIL > LOST_MOTION_LEVEL);
 /// servo runs are the scenario's time.
 pub const SERVO_SETTLING_TIMES: f64 = 1.0;
 
+/// A servo run whose largest joint error exceeds this (rad, half a turn) has lost the
+/// posture it was to hold: past it the arm's load is no longer the posture's, so its
+/// curves measure a runaway, not the drive under the loop, and are not read.
+pub const LOST_POSTURE: f64 = std::f64::consts::PI;
+
+/// Whether a servo run's curves are read: it did not stop and held the posture
+/// ([`LOST_POSTURE`]).
+pub fn servo_held(stats: &RunStats) -> bool {
+    stats.stopped.is_none() && stats.max_error <= LOST_POSTURE
+}
+
 /// Radians to arc minutes.
 pub fn arcmin(rad: f64) -> f64 {
     rad * 60.0 * 180.0 / PI
@@ -90,7 +101,8 @@ pub struct Figures {
 pub struct DriveFigures {
     /// Every rotor locked.
     pub locked: Figures,
-    /// The controller holding the posture (None: its run stopped; see `servo_*` runs).
+    /// The controller holding the posture (None: its run stopped or lost the posture,
+    /// [`servo_held`]; see `servo_*` runs).
     pub servo: Option<Figures>,
 }
 
@@ -237,8 +249,8 @@ pub fn lost_motion(
     for (j, cycle) in sequence.cycles.iter().enumerate() {
         let start = sequence.start(j);
         let servo_curve = |samples: &[(f64, f64)], stats: &RunStats| {
-            // A run that stopped is not read (for any joint).
-            (stats.stopped.is_none()).then(|| cycle_curve(samples, j, start, cycle, &mech.posture))
+            // A run that stopped or lost the posture is not read (for any joint).
+            servo_held(stats).then(|| cycle_curve(samples, j, start, cycle, &mech.posture))
         };
         let rbr_servo = servo_curve(&rbr_samples[j], &servo_rbr);
         let conv_servo = servo_curve(&conv_samples[j], &servo_conv);

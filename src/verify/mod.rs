@@ -33,8 +33,8 @@ use crate::train::mechanism::Mechanism;
 pub use explain::{Ablation, Explanation, LIGHTER, STIFFER};
 pub use lost_motion::{
     DriveFigures, Figures, JointCurves, JointLostMotion, LEVELS_PER_QUARTER, LOST_MOTION_LEVEL,
-    LostMotion, SERVO_SETTLING_TIMES, arcmin, conventional_rated_torque, lost_motion,
-    lost_motion_steps, rated_torque,
+    LOST_POSTURE, LostMotion, SERVO_SETTLING_TIMES, arcmin, conventional_rated_torque, lost_motion,
+    lost_motion_steps, rated_torque, servo_held,
 };
 pub use policy::{Policy, Rule};
 pub use preload::{
