@@ -257,7 +257,12 @@ fn a_servo_run_that_loses_the_posture_is_not_read() {
         "--no-log",
     ];
     let o = rbr(&[&args[..], &["--json"]].concat());
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let j = json(&o);
     let l = &j["lost_motion"];
     for run in ["servo_rbr", "servo_conventional"] {
@@ -268,7 +273,12 @@ fn a_servo_run_that_loses_the_posture_is_not_read() {
     for joint in l["joints"].as_array().unwrap() {
         assert!(joint["rbr"]["servo"].is_null(), "{joint}");
         assert!(joint["conventional"]["servo"].is_null(), "{joint}");
-        assert!(joint["rbr"]["locked"]["lost_motion_arcmin"].as_f64().unwrap() > 0.0);
+        assert!(
+            joint["rbr"]["locked"]["lost_motion_arcmin"]
+                .as_f64()
+                .unwrap()
+                > 0.0
+        );
     }
     let o = rbr(&args);
     let text = String::from_utf8_lossy(&o.stdout);
