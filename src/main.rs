@@ -273,28 +273,34 @@ fn default_model() -> Result<PathBuf, InputError> {
 /// since the start and, on a terminal, below them a bar of the simulation's time steps
 /// taken against those planned so far (`sim::progress`: each scenario plans its runs when
 /// it starts them), with the time left at the rate so far. Off a terminal (CI logs), the
-/// lines alone.
+/// lines and, every `RBR_PROGRESS_EVERY` seconds of the work (default 30), the share of the
+/// planned steps taken.
 fn with_progress<T>(work: impl FnOnce(&dyn Fn(&str)) -> T) -> T {
     use std::io::IsTerminal;
     let start = std::time::Instant::now();
     let stamp = move |line: &str| format!("[{:6.1} s] {line}", start.elapsed().as_secs_f64());
     if !std::io::stderr().is_terminal() {
-        // Off a terminal (a CI log): a line per stage and, in a long stage, the share of
-        // the planned steps taken every `RBR_PROGRESS_EVERY` seconds (default 30), until the
-        // work ends (its end, or a panic unwinding, drops `_done`).
+        // Off a terminal (a CI log): a line per stage and, every `RBR_PROGRESS_EVERY`
+        // seconds (default 30, at least 0.1) until the work ends (its end, or a panic
+        // unwinding, drops `_done`), the share of the planned steps taken.
+        const DEFAULT: std::time::Duration = std::time::Duration::from_secs(30);
         let every = match std::env::var("RBR_PROGRESS_EVERY") {
-            Err(_) => 30.0,
-            Ok(v) => match v.parse::<f64>() {
-                Ok(x) if x.is_finite() && x > 0.0 => x,
-                _ => {
+            Err(_) => DEFAULT,
+            Ok(v) => match v
+                .parse::<f64>()
+                .ok()
+                .filter(|x| *x >= 0.1)
+                .and_then(|x| std::time::Duration::try_from_secs_f64(x).ok())
+            {
+                Some(d) => d,
+                None => {
                     eprintln!(
-                        "warning: RBR_PROGRESS_EVERY = {v:?} is not a positive number of seconds; using 30"
+                        "warning: RBR_PROGRESS_EVERY = {v:?} is not a number of seconds of at least 0.1; using 30"
                     );
-                    30.0
+                    DEFAULT
                 }
             },
         };
-        let every = std::time::Duration::from_secs_f64(every);
         let (done, wait) = std::sync::mpsc::channel::<()>();
         return std::thread::scope(|s| {
             s.spawn(move || {

@@ -1094,8 +1094,13 @@ fn progress_is_a_bar_on_a_terminal_and_timestamped_lines_off_it() {
     let mech = common::paper_mechanism(dir.path());
     let mech = mech.to_str().unwrap();
     let args = ["simulate", mech, "--scenario", "reversal", "--no-log"];
-    // Off a terminal (this test's pipes): each phase as a line with the wall time, no bar.
-    let o = rbr(&args);
+    // Off a terminal (this test's pipes): each phase as a line with the wall time, no bar
+    // (and, with the periodic share of the steps put off, nothing else).
+    let o = Command::new(RBR)
+        .args(args)
+        .env("RBR_PROGRESS_EVERY", "1e6")
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let err = stderr(&o);
     let phases: Vec<&str> = err.lines().filter(|l| l.starts_with('[')).collect();
@@ -1109,7 +1114,7 @@ fn progress_is_a_bar_on_a_terminal_and_timestamped_lines_off_it() {
     // A stage longer than `RBR_PROGRESS_EVERY` seconds adds the share of the steps taken.
     let o = Command::new(RBR)
         .args(args)
-        .env("RBR_PROGRESS_EVERY", "0.2")
+        .env("RBR_PROGRESS_EVERY", "0.1")
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));

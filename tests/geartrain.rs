@@ -721,8 +721,9 @@ fn the_conventional_baseline_has_its_own_inertia_match() {
             (usable - closed).abs() <= 1e-9 * closed.abs(),
             "{usable} vs {closed}"
         );
-        // What the match reports is the train it returns.
+        // What the match reports is the train it returns; the search keeps only gains.
         assert!((m.usable - usable).abs() <= 1e-12 * usable.abs());
+        assert!(m.usable >= m.rotor_match_usable);
         let at_rbr = rbr::sim::Baseline::at_rbr_ratios(&rbr_mech).mech;
         eprintln!(
             "{name}: at the RBR drive's ratios {:.4} rad/s^2",

@@ -121,6 +121,14 @@ fn the_conventional_locked_backlash_is_its_meshes_play_and_the_rbr_drive_has_non
     assert_eq!(baseline.removed_line, rbr::sim::conventional(&mech).1);
     let joints = j["lost_motion"]["joints"].as_array().unwrap();
     assert_eq!(joints.len(), mech.arm.dof());
+    // T is the smaller of the two rated torques.
+    for joint in joints {
+        let rated = |key: &str| joint[key].as_f64().unwrap();
+        assert_eq!(
+            rated("torque_Nm"),
+            rated("rbr_rated_Nm").min(rated("conventional_rated_Nm"))
+        );
+    }
     for (k, joint) in joints.iter().enumerate() {
         let conv = joint["conventional"]["locked"]["backlash_arcmin"]
             .as_f64()
@@ -287,4 +295,79 @@ fn a_servo_run_that_loses_the_posture_is_not_read() {
             && text.contains("lost the posture (more than 3.14 rad off)"),
         "{text}"
     );
+}
+
+#[test]
+fn the_conventional_rated_torque_is_the_most_its_motors_add_within_their_limits() {
+    // The closed form against a bisection on the motor commands `A^-1 (tau_hold + t e_j)`
+    // within +-limit, each direction, on two arms that hold gravity at their postures; and
+    // with the limits at a thousandth the motors cannot hold the arm, and the figure falls back
+    // to the torque without gravity.
+    for name in ["planar-2dof", "ur5e-3dof"] {
+        let (model, _, mech) = common::mechanism_of(name);
+        let rotor_only = rbr::design::design(&model).unwrap();
+        let baseline = rbr::sim::Baseline::of_design(&model, &rotor_only, &mech).unwrap();
+        for weak in [false, true] {
+            let mut conventional = baseline.mech.clone();
+            if weak {
+                for m in &mut conventional.train.motors {
+                    m.torque_max *= 1e-3;
+                }
+            }
+            let prepared = Prepared::new(&conventional, &Conditions::default());
+            let q = &conventional.posture;
+            let a =
+                rbr::train::structure_matrix(&conventional.arm, q, &conventional.train).unwrap();
+            let inverse = a.try_inverse().unwrap();
+            let gravity = rbr::train::mechanism::gravity_torques(
+                &conventional,
+                q,
+                &rbr::train::mechanism::standard_gravity(),
+            );
+            let fits = |hold: &nalgebra::DVector<f64>, k: usize, t: f64| {
+                let mut tau = hold.clone();
+                tau[k] += t;
+                let xi = &inverse * tau;
+                (0..xi.len()).all(|m| xi[m].abs() <= conventional.train.motors[m].torque_max)
+            };
+            let reach = |hold: &nalgebra::DVector<f64>, k: usize, sign: f64| {
+                if !fits(hold, k, 0.0) {
+                    return 0.0;
+                }
+                let (mut lo, mut hi) = (0.0, 1e6);
+                for _ in 0..200 {
+                    let mid = 0.5 * (lo + hi);
+                    if fits(hold, k, sign * mid) {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                lo
+            };
+            let holds = fits(&-&gravity, 0, 0.0);
+            assert_eq!(
+                holds, !weak,
+                "{name}: the motors hold the arm at full limits only"
+            );
+            for k in 0..inverse.nrows() {
+                let hold = if holds {
+                    -&gravity
+                } else {
+                    gravity.map(|_| 0.0)
+                };
+                let bisected = reach(&hold, k, 1.0).min(reach(&hold, k, -1.0));
+                let closed = rbr::verify::conventional_rated_torque(&prepared, k);
+                eprintln!(
+                    "{name} (limits x{}): joint {k}: {closed:.6} N m",
+                    if weak { 1e-3 } else { 1.0 }
+                );
+                assert!(bisected > 0.0);
+                assert!(
+                    (closed - bisected).abs() <= 1e-9 * bisected,
+                    "{name}: joint {k}: {closed} against {bisected}"
+                );
+            }
+        }
+    }
 }

@@ -894,6 +894,20 @@ pub fn lost_motion(l: &crate::verify::LostMotion) -> String {
                 .map_or(String::new(), |w| format!("; stopped: {w}"))
         );
     }
+    s += &format!(
+        "  T, the smaller of the two drives' rated torques (N m): {}\n",
+        l.joints
+            .iter()
+            .map(|j| format!(
+                "{} {} (RBR {}, conventional {})",
+                j.joint,
+                compact(j.torque),
+                compact(j.rbr_rated),
+                compact(j.conventional_rated)
+            ))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
     if let Some(p) = &l.plot {
         s += &format!("  datasheet plot: {}\n", p.display());
     }
@@ -910,7 +924,7 @@ fn explanation(e: &crate::verify::Explanation) -> String {
         e.without_backlash_error,
         if e.rbr_error > e.without_backlash_error {
             format!(
-                ": the gap, {:.3e} rad, is what the extra line costs against the conventional drive on its own ratios",
+                ": the gap to explain, {:.3e} rad",
                 e.rbr_error - e.without_backlash_error
             )
         } else {

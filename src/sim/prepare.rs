@@ -383,6 +383,10 @@ impl Baseline {
                 theirs.len(),
                 rbr.arm.dof()
             ))
+        } else if crate::train::structure_matrix(&mech.arm, &mech.posture, &mech.train)
+            .map_or(true, |a| a.try_inverse().is_none())
+        {
+            Some("its structure matrix at the posture is singular: its n motors cannot drive every joint".to_string())
         } else {
             None
         };
@@ -421,9 +425,15 @@ impl Baseline {
     }
 
     /// The baseline prepared with the faults and conditions of the RBR drive `rbr` (the same
-    /// controller, its bandwidth included) and the time step its own mesh modes ask for.
+    /// controller, its bandwidth included) and its time step, for runs on equal terms; a
+    /// shorter one where the baseline's own mesh modes ask for it.
     pub fn prepared(&self, rbr: &Prepared) -> Prepared {
-        rbr.restepped(rbr.conditions.faults.plant_of(&self.mech))
+        let own = rbr.restepped(rbr.conditions.faults.plant_of(&self.mech));
+        if own.dt < rbr.dt {
+            own
+        } else {
+            rbr.derived(own.mech)
+        }
     }
 
     /// Whether the baseline is the RBR drive `rbr` with its line left out at the RBR

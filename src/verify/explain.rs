@@ -1,7 +1,7 @@
 //! Why the RBR drive tracks as it does (`rbr verify --explain`): `reversal` rerun with one
 //! property of the drive or of its controller changed at a time, each set against the gap
 //! between the RBR drive's largest error and that of the conventional drive without
-//! backlash (the extra line's cost).
+//! backlash.
 
 use super::scenarios::Tracking;
 use crate::sim::{self, Allocation, Conditions, Divergence, Prepared, RunStats};
@@ -54,9 +54,9 @@ pub struct Explanation {
     /// [`STIFFER`] x stiffer, as (a)): what it tracks like when neither drive is compliant
     /// (`gap_closed` None).
     pub rigid_without_backlash: Ablation,
-    /// The extra line's cost with rigid meshes, `E_a / E_0,rigid`: (a)'s largest error over
-    /// that run's (at or below 1: with rigid meshes the extra line costs nothing; None where
-    /// a run stopped).
+    /// The two drives compared with rigid meshes, `E_a / E_0,rigid`: (a)'s largest error over
+    /// that run's (at or below 1: with rigid meshes the RBR drive tracks at least as well;
+    /// None where a run stopped).
     pub rigid_cost: Option<f64>,
     /// Wall time of the reruns, s.
     pub wall_s: f64,

@@ -388,7 +388,7 @@ pub fn backlash_cost(
         if removed.is_finite() { removed } else { 0.0 },
         bound,
         format!(
-            "{}(E_conv - E_rbr) / (E_conv - E_0) from the largest tracking errors: conventional E_conv {c:.3e} rad, the same without backlash E_0 {w:.3e} rad ({}), RBR E_rbr {r:.3e} rad (rms {:.3e}, {:.3e}, {:.3e}); the extra line's cost against the conventional drive on its own ratios, E_rbr / E_0: {:.2} x; saturated updates {}, {}, {} (peak commands {:.2}, {:.2}, {:.2} of a limit)",
+            "{}(E_conv - E_rbr) / (E_conv - E_0) from the largest tracking errors: conventional E_conv {c:.3e} rad, the same without backlash E_0 {w:.3e} rad ({}), RBR E_rbr {r:.3e} rad (rms {:.3e}, {:.3e}, {:.3e}); the RBR drive against the conventional drive without backlash, E_rbr / E_0: {:.2} x; saturated updates {}, {}, {} (peak commands {:.2}, {:.2}, {:.2} of a limit)",
             stopped.concat(),
             backlash_share(c, w),
             conventional.rms_error,
